@@ -1,0 +1,214 @@
+//! What a run takes and what each control step exposes. SI units throughout.
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+/// One simulation to run: an EnergyPlus 25.2 model (IDF or epJSON), its weather and where the
+/// output goes.
+#[derive(Debug, Clone)]
+pub struct RunSpec {
+    /// The model, `.idf` or `.epJSON`. `HVACTemplate:*` objects are expanded by EnergyPlus.
+    pub model: PathBuf,
+    /// The EPW weather file.
+    pub weather: PathBuf,
+    /// Folder for EnergyPlus's output files (created if missing).
+    pub output_dir: PathBuf,
+    /// Zones to control, in this order; `None` takes every zone of the model that has a
+    /// dual set-point thermostat, in the model's order.
+    pub zones: Option<Vec<String>>,
+}
+
+impl RunSpec {
+    /// A run of every controllable zone of `model`.
+    pub fn new(
+        model: impl Into<PathBuf>,
+        weather: impl Into<PathBuf>,
+        output_dir: impl Into<PathBuf>,
+    ) -> Self {
+        RunSpec {
+            model: model.into(),
+            weather: weather.into(),
+            output_dir: output_dir.into(),
+            zones: None,
+        }
+    }
+}
+
+/// A zone the run controls, as EnergyPlus knows it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ZoneInfo {
+    /// The zone's name in the model.
+    pub name: String,
+    /// Floor area, m² (EnergyPlus's own figure).
+    pub floor_area_m2: f64,
+    /// Air volume, m³.
+    pub volume_m3: f64,
+}
+
+/// The simulation calendar, from EnergyPlus itself (never from an assumed year).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SimTime {
+    pub month: u8,
+    pub day: u8,
+    /// 1 Sunday .. 7 Saturday.
+    pub day_of_week: u8,
+    /// Whether EnergyPlus marks the day as a holiday or special day.
+    pub holiday: bool,
+    pub day_of_year: u16,
+    /// Hour of day at the START of the step, fractional (e.g. 8.25 for 08:15).
+    pub hour_of_day: f64,
+    /// Length of the step, hours.
+    pub step_hours: f64,
+}
+
+impl SimTime {
+    /// Monday to Friday and not a holiday.
+    pub fn is_workday(&self) -> bool {
+        (2..=6).contains(&self.day_of_week) && !self.holiday
+    }
+
+    /// Whether the step starts within `[from_h, to_h)` on a work day.
+    pub fn in_hours(&self, from_h: f64, to_h: f64) -> bool {
+        self.is_workday() && self.hour_of_day >= from_h - 1e-9 && self.hour_of_day < to_h - 1e-9
+    }
+}
+
+/// Outdoor conditions at the step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Site {
+    pub outdoor_drybulb_c: f64,
+    pub outdoor_rh_pct: f64,
+}
+
+/// One zone at the start of a step (its state at the end of the previous one).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ZoneReading {
+    /// Zone mean air temperature, °C.
+    pub temperature_c: f64,
+    /// Zone air relative humidity, %.
+    pub rh_pct: f64,
+    /// Heating set point in force during the previous step, °C.
+    pub heating_setpoint_c: f64,
+    /// Cooling set point in force during the previous step, °C.
+    pub cooling_setpoint_c: f64,
+}
+
+/// Electricity used in one step, J (EnergyPlus meters, per zone time step).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct StepEnergy {
+    /// `Electricity:HVAC`: everything HVAC.
+    pub hvac_j: f64,
+    /// `Heating:Electricity`.
+    pub heating_j: f64,
+    /// `Cooling:Electricity`.
+    pub cooling_j: f64,
+    /// `Fans:Electricity`.
+    pub fans_j: f64,
+}
+
+impl std::ops::AddAssign for StepEnergy {
+    fn add_assign(&mut self, other: StepEnergy) {
+        self.hvac_j += other.hvac_j;
+        self.heating_j += other.heating_j;
+        self.cooling_j += other.cooling_j;
+        self.fans_j += other.fans_j;
+    }
+}
+
+/// What a controller sees at the start of control step `step`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Observation {
+    /// Control step within the run period, from 0 (sizing and warm-up never count).
+    pub step: u64,
+    pub time: SimTime,
+    pub site: Site,
+    /// One reading per controlled zone, in [`RunSummary::zones`] order.
+    pub zones: Vec<ZoneReading>,
+    /// Electricity used during the previous step (zero at step 0).
+    pub last_step_energy: StepEnergy,
+}
+
+/// Heating and cooling set points for one zone, °C.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Setpoints {
+    pub heating_c: f64,
+    pub cooling_c: f64,
+}
+
+impl Setpoints {
+    /// From °F, the unit the paper speaks.
+    pub fn from_fahrenheit(heating_f: f64, cooling_f: f64) -> Self {
+        Setpoints {
+            heating_c: fahrenheit_to_celsius(heating_f),
+            cooling_c: fahrenheit_to_celsius(cooling_f),
+        }
+    }
+}
+
+/// What a controller asks of each zone for one step: explicit set points, or `None` to hand
+/// the zone back to the model's own thermostat schedule.
+pub type Actuation = Vec<Option<Setpoints>>;
+
+/// What a finished run reports.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    /// The controlled zones, in observation order.
+    pub zones: Vec<ZoneInfo>,
+    /// Control steps observed.
+    pub steps: u64,
+    /// Steps per hour of the model.
+    pub steps_per_hour: u32,
+    /// Electricity over every simulated step of the run period, J.
+    pub energy: StepEnergy,
+    /// Whether the controller stopped the run before the end of the run period.
+    pub stopped_early: bool,
+    /// EnergyPlus's output folder.
+    pub output_dir: PathBuf,
+    /// Warnings EnergyPlus wrote to its error file.
+    pub warnings: u32,
+    /// Wall-clock seconds of the run.
+    pub seconds: f64,
+}
+
+/// °F to °C.
+pub fn fahrenheit_to_celsius(f: f64) -> f64 {
+    (f - 32.0) / 1.8
+}
+
+/// °C to °F.
+pub fn celsius_to_fahrenheit(c: f64) -> f64 {
+    c * 1.8 + 32.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn temperature_units_round_trip() {
+        assert!((fahrenheit_to_celsius(71.0) - 21.6667).abs() < 1e-4);
+        assert!((celsius_to_fahrenheit(fahrenheit_to_celsius(90.0)) - 90.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn workdays_follow_energyplus_day_numbers() {
+        let mut t = SimTime {
+            month: 1,
+            day: 2,
+            day_of_week: 2,
+            holiday: false,
+            day_of_year: 2,
+            hour_of_day: 8.0,
+            step_hours: 1.0 / 12.0,
+        };
+        assert!(t.is_workday() && t.in_hours(8.0, 17.0));
+        t.hour_of_day = 17.0;
+        assert!(!t.in_hours(8.0, 17.0));
+        t.day_of_week = 1; // Sunday
+        assert!(!t.is_workday());
+        t.day_of_week = 3;
+        t.holiday = true;
+        assert!(!t.is_workday());
+    }
+}

@@ -1,0 +1,1 @@
+//! Tests of the floor-plan format, geometry and IDF writer.
