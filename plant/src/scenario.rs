@@ -213,10 +213,19 @@ impl Scenario {
                 location: weather.name().to_string(),
             });
         }
-        let plan = match FloorPlan::builtin(&self.plan) {
-            Ok(plan) => plan,
-            Err(_) if Path::new(&self.plan).exists() => FloorPlan::load(&self.plan)?,
-            Err(e) => return Err(e.into()),
+        let plan = if Path::new(&self.plan).is_file() {
+            FloorPlan::load(&self.plan)?
+        } else if FloorPlan::builtin_names().contains(&self.plan.as_str()) {
+            FloorPlan::builtin(&self.plan)?
+        } else {
+            return Err(ScenarioError::Field {
+                field: "plan",
+                reason: format!(
+                    "{:?} is neither a built-in plan ({}) nor a floor-plan file",
+                    self.plan,
+                    FloorPlan::builtin_names().join(", ")
+                ),
+            });
         };
         let variant = self.variant.unwrap_or_else(|| plan.default_variant());
         let spec = ModelSpec {
@@ -243,6 +252,13 @@ impl Scenario {
     }
 }
 
+/// A name part no other thread or process uses at the same time.
+fn unique_suffix() -> String {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    format!("{}-{n}", std::process::id())
+}
+
 /// Expands the templates of `idf` once per distinct text; later calls reuse the file.
 fn cached_expansion(engine: &Engine, cache: &Path, idf: &str) -> Result<PathBuf, ScenarioError> {
     let mut hasher = std::collections::hash_map::DefaultHasher::new();
@@ -257,13 +273,14 @@ fn cached_expansion(engine: &Engine, cache: &Path, idf: &str) -> Result<PathBuf,
         path: path.to_path_buf(),
         reason: e.to_string(),
     };
-    let work = dir.with_extension(format!("work-{}", std::process::id()));
+    let unique = unique_suffix();
+    let work = dir.with_extension(format!("work-{unique}"));
     std::fs::create_dir_all(&work).map_err(|e| io(&work, e))?;
     let expanded = model::expand_objects(engine.dir(), idf, &work)?;
     std::fs::create_dir_all(&dir).map_err(|e| io(&dir, e))?;
     std::fs::write(dir.join("unexpanded.idf"), idf).map_err(|e| io(&dir, e))?;
     // Write then rename, so a parallel process never reads half a model.
-    let partial = dir.join(format!("model.idf.{}", std::process::id()));
+    let partial = dir.join(format!("model.idf.{unique}"));
     std::fs::write(&partial, expanded).map_err(|e| io(&partial, e))?;
     std::fs::rename(&partial, &path).map_err(|e| io(&path, e))?;
     let _ = std::fs::remove_dir_all(&work);

@@ -110,7 +110,7 @@ const JAN_4_TO_6: RunPeriod = RunPeriod {
 };
 
 #[test]
-fn plan_a_open_runs_and_mixes_air() {
+fn model_plan_a_open_runs_and_mixes_air() {
     let run = simulate("plan-a", Variant::Open, "greenville", JAN_4_TO_6);
     check_meters(&run);
     let rdd = run.read("eplusout.rdd");
@@ -126,7 +126,7 @@ fn plan_a_open_runs_and_mixes_air() {
 }
 
 #[test]
-fn plan_a_closed_runs_without_mixing() {
+fn model_plan_a_closed_runs_without_mixing() {
     let run = simulate("plan-a", Variant::Closed, "greenville", JAN_4_TO_6);
     check_meters(&run);
     assert!(
@@ -137,14 +137,14 @@ fn plan_a_closed_runs_without_mixing() {
 }
 
 #[test]
-fn plan_b_open_runs() {
+fn model_plan_b_open_runs() {
     let run = simulate("plan-b", Variant::Open, "phoenix", JAN_4_TO_6);
     check_meters(&run);
     assert!(run.read("eplusout.rdd").contains("Zone Mixing"));
 }
 
 #[test]
-fn user_epw_with_ddy_and_nothing_to_expand() {
+fn model_expand_passes_plain_idf_through() {
     let ep = energyplus_dir();
     let dir = tempfile::tempdir().unwrap();
     let text = "Version,25.2;\nTimestep,4;\n";
@@ -175,7 +175,7 @@ fn run_period_total(mtr: &str, meter: &str) -> Option<f64> {
 /// Full-year baseline of plan A in Greenville; slow, run with `--ignored --nocapture`.
 #[test]
 #[ignore]
-fn plan_a_full_year_greenville() {
+fn model_plan_a_full_year_greenville() {
     for variant in [Variant::Open, Variant::Closed] {
         let start = std::time::Instant::now();
         let run = simulate("plan-a", variant, "greenville", RunPeriod::FULL_YEAR);

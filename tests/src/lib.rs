@@ -1,1 +1,109 @@
-//! Shared helpers for the integration tests.
+//! Shared helpers for the integration tests: the engine (provisioned on first use, like any
+//! user's), short scenarios, fixtures, and the `vavswarm` binary.
+
+use std::path::PathBuf;
+use std::sync::OnceLock;
+
+use vavswarm_plant::energyplus::{Engine, RunSpec};
+use vavswarm_plant::model::Variant;
+use vavswarm_plant::scenario::{Prepared, RunPeriod, Scenario};
+
+/// EnergyPlus 25.2, found or installed into the cache (as `vavswarm` itself does).
+pub fn engine() -> &'static Engine {
+    static ENGINE: OnceLock<Engine> = OnceLock::new();
+    ENGINE.get_or_init(|| {
+        Engine::find_or_provision()
+            .unwrap_or_else(|e| panic!("the tests need EnergyPlus 25.2: {e}"))
+    })
+}
+
+/// Plan A in Greenville, Wednesday 4 to Friday 6 January 2006, 12 steps an hour.
+pub fn three_days(variant: Variant) -> Scenario {
+    Scenario {
+        variant: Some(variant),
+        run_period: RunPeriod {
+            begin: "01-04".parse().unwrap(),
+            end: "01-06".parse().unwrap(),
+        },
+        ..Scenario::default()
+    }
+}
+
+/// The scenario's files, prepared once per scenario and process.
+pub fn prepare(scenario: &Scenario) -> Prepared {
+    scenario
+        .prepare(engine())
+        .unwrap_or_else(|e| panic!("cannot prepare {scenario:?}: {e}"))
+}
+
+/// A run of `scenario` into a fresh temporary folder (kept alive by the returned guard).
+pub fn run_spec(scenario: &Scenario) -> (RunSpec, tempfile::TempDir) {
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    (
+        prepare(scenario).run_spec(dir.path().join("energyplus")),
+        dir,
+    )
+}
+
+/// A file of `tests/fixtures/`.
+pub fn fixture(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures")
+        .join(name)
+}
+
+/// The `vavswarm` binary of this workspace (built by `cargo test --workspace`).
+pub fn vavswarm() -> std::process::Command {
+    // Test executables live in <target>/<profile>/deps; the binaries one folder up.
+    let exe = std::env::current_exe()
+        .expect("the test executable's path")
+        .parent()
+        .and_then(|deps| deps.parent())
+        .expect("a target folder")
+        .join("vavswarm");
+    assert!(
+        exe.is_file(),
+        "{} is missing: run `cargo test --workspace`",
+        exe.display()
+    );
+    std::process::Command::new(exe)
+}
+
+/// The Greenville EPW, written into the cache.
+pub fn greenville_epw() -> PathBuf {
+    prepare(&three_days(Variant::Open)).weather
+}
+
+/// A controller that keeps every observation and answers with `policy`.
+pub struct Recording<P> {
+    pub seen: Vec<vavswarm_plant::energyplus::Observation>,
+    pub policy: P,
+}
+
+/// Records every observation while `policy` decides.
+pub fn recording<P>(policy: P) -> Recording<P>
+where
+    P: FnMut(&vavswarm_plant::energyplus::Observation) -> vavswarm_plant::energyplus::Decision
+        + Send
+        + 'static,
+{
+    Recording {
+        seen: Vec::new(),
+        policy,
+    }
+}
+
+impl<P> vavswarm_plant::energyplus::Controller for Recording<P>
+where
+    P: FnMut(&vavswarm_plant::energyplus::Observation) -> vavswarm_plant::energyplus::Decision
+        + Send
+        + 'static,
+{
+    fn decide(
+        &mut self,
+        obs: &vavswarm_plant::energyplus::Observation,
+    ) -> vavswarm_plant::energyplus::Decision {
+        self.seen.push(obs.clone());
+        (self.policy)(obs)
+    }
+}

@@ -89,6 +89,7 @@ api_table! {
     setEnergyPlusRootDirectory: fn(StatePtr, *const c_char);
     registerStdOutCallback: fn(StatePtr, MessageCallback);
     registerErrorCallback: fn(StatePtr, ErrorCallback);
+    callbackBeginNewEnvironment: fn(StatePtr, StateCallback);
     callbackBeginZoneTimeStepAfterInitHeatBalance: fn(StatePtr, StateCallback);
     callbackEndOfZoneTimeStepAfterZoneReporting: fn(StatePtr, StateCallback);
     apiDataFullyReady: fn(StatePtr) -> c_int;
@@ -113,7 +114,7 @@ api_table! {
     dayOfWeek: fn(StatePtr) -> c_int;
     dayOfYear: fn(StatePtr) -> c_int;
     hour: fn(StatePtr) -> c_int;
-    minutes: fn(StatePtr) -> c_int;
+    zoneTimeStepNum: fn(StatePtr) -> c_int;
     holidayIndex: fn(StatePtr) -> c_int;
     numTimeStepsInHour: fn(StatePtr) -> c_int;
 }
@@ -255,15 +256,18 @@ impl Api {
         }
     }
 
-    /// Registers the two per-zone-time-step callbacks vavswarm drives the run with.
+    /// Registers the callbacks vavswarm drives the run with: at each new environment, and at
+    /// the beginning and the end of each zone time step.
     pub fn register_step_callbacks(
         &self,
         state: StatePtr,
+        environment: StateCallback,
         begin: StateCallback,
         end: StateCallback,
     ) {
         // SAFETY: as above.
         unsafe {
+            (self.callbackBeginNewEnvironment)(state, environment);
             (self.callbackBeginZoneTimeStepAfterInitHeatBalance)(state, begin);
             (self.callbackEndOfZoneTimeStepAfterZoneReporting)(state, end);
         }
@@ -416,7 +420,7 @@ impl Api {
                 day_of_week: (self.dayOfWeek)(state) as u8,
                 day_of_year: (self.dayOfYear)(state) as u16,
                 hour: (self.hour)(state) as u8,
-                minute: (self.minutes)(state) as u8,
+                step_in_hour: (self.zoneTimeStepNum)(state) as u32,
                 holiday: (self.holidayIndex)(state) as u8,
                 steps_per_hour: (self.numTimeStepsInHour)(state) as u32,
             }
@@ -434,8 +438,9 @@ pub struct Clock {
     pub day_of_year: u16,
     /// Hour of day 0..23 at the start of the step.
     pub hour: u8,
-    /// Minutes into the hour at the END of the step (EnergyPlus's convention), 1..60.
-    pub minute: u8,
+    /// Which step of the hour this is, 1..=steps_per_hour. (`minutes()` is derived from a
+    /// floating-point clock and can be off by a step; this count is exact.)
+    pub step_in_hour: u32,
     /// 0 for a regular day, else the holiday type index.
     pub holiday: u8,
     pub steps_per_hour: u32,

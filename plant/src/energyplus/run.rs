@@ -10,8 +10,8 @@ use std::any::Any;
 use std::cell::RefCell;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
-use std::sync::Arc;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
@@ -275,6 +275,16 @@ trait Callbacks {
 thread_local! {
     static ACTIVE: RefCell<Option<Box<dyn Callbacks>>> = const { RefCell::new(None) };
     static SEVERE: RefCell<Vec<String>> = const { RefCell::new(Vec::new()) };
+    static STARTING: RefCell<Option<MutexGuard<'static, ()>>> = const { RefCell::new(None) };
+}
+
+/// Held by one run at a time from `energyplus()` until its first environment begins.
+/// EnergyPlus's start-up (command-line parsing and input processing) is not safe to run on two
+/// threads at once: concurrent starts were seen to throw C++ exceptions out of `energyplus()`.
+static START_UP: Mutex<()> = Mutex::new(());
+
+extern "C" fn on_new_environment(_state: StatePtr) {
+    let _ = catch_unwind(|| STARTING.with_borrow_mut(Option::take));
 }
 
 extern "C" fn on_begin(state: StatePtr) {
@@ -496,7 +506,8 @@ impl<C: Controller> Context<C> {
             day_of_week: clock.day_of_week,
             holiday: clock.holiday != 0,
             day_of_year: clock.day_of_year,
-            hour_of_day: f64::from(clock.hour) + f64::from(clock.minute) / 60.0 - step_hours,
+            hour_of_day: f64::from(clock.hour)
+                + f64::from(clock.step_in_hour.saturating_sub(1)) * step_hours,
             step_hours,
         };
         let [t, rh] = bound.site_vars.map(|h| api.variable(state, h));
@@ -644,6 +655,27 @@ fn check_inputs(spec: &RunSpec) -> Result<(), EnergyPlusError> {
     input::check_model(&spec.model)
 }
 
+/// The model to hand to EnergyPlus: the user's file, or its expansion when it holds HVAC
+/// templates (expanded here, quietly and in the run's own folder, rather than by `-x`).
+fn expanded_model(api: &Api, spec: &RunSpec) -> Result<std::path::PathBuf, EnergyPlusError> {
+    if !input::has_templates(&spec.model) {
+        return Ok(spec.model.clone());
+    }
+    let text =
+        std::fs::read_to_string(&spec.model).map_err(|e| input_error("model", &spec.model, e))?;
+    let work = spec.output_dir.join("expand-objects");
+    let expanded = crate::model::expand_objects(api.dir(), &text, &work).map_err(|e| {
+        input_error(
+            "model",
+            &spec.model,
+            format!("HVAC templates could not be expanded: {e}"),
+        )
+    })?;
+    let path = spec.output_dir.join("expanded.idf");
+    std::fs::write(&path, expanded).map_err(|e| input_error("cannot write", &path, e))?;
+    Ok(path)
+}
+
 /// Runs on the current thread (which must be the run's own thread).
 fn run_here<C: Controller>(
     api: Arc<Api>,
@@ -653,6 +685,10 @@ fn run_here<C: Controller>(
     if let Err(e) = check_inputs(&spec) {
         return (Err(e), controller);
     }
+    let model = match expanded_model(&api, &spec) {
+        Ok(model) => model,
+        Err(e) => return (Err(e), controller),
+    };
     let started = Instant::now();
     let state = api.new_state();
     api.set_console_output(state, false);
@@ -665,7 +701,7 @@ fn run_here<C: Controller>(
     for variable in SITE_VARIABLES {
         api.request_variable(state, variable, "Environment");
     }
-    api.register_step_callbacks(state, on_begin, on_end);
+    api.register_step_callbacks(state, on_new_environment, on_begin, on_end);
     SEVERE.with_borrow_mut(Vec::clear);
     let context = Context {
         api: api.clone(),
@@ -688,11 +724,13 @@ fn run_here<C: Controller>(
         "--weather".to_string(),
         spec.weather.display().to_string(),
     ];
-    if input::has_templates(&spec.model) {
-        args.push("--expandobjects".into());
-    }
-    args.push(spec.model.display().to_string());
+    args.push(model.display().to_string());
+    let start_up = START_UP
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
+    STARTING.with_borrow_mut(|slot| *slot = Some(start_up));
     let exit = api.run(state, &args);
+    STARTING.with_borrow_mut(Option::take); // a run that failed before its first environment
 
     let context = ACTIVE
         .with_borrow_mut(Option::take)

@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::floorplan::{fraction, positive};
-use super::idf::{Idf, num};
+use super::text::{Idf, num};
 
 /// One material layer. Give `resistance` alone for a no-mass air gap, otherwise
 /// `thickness`, `conductivity`, `density` and `specific_heat`.
@@ -258,7 +258,7 @@ fn preset_layers(name: &str) -> Option<Vec<Layer>> {
 fn preset_glazing(name: &str) -> Option<Glazing> {
     // Reflective single pane: solar T 0.23 and front R 0.72 from the case building; the
     // visible values and the back side are taken equal to the solar front values.
-    (name == "reflective-single").then(|| Glazing {
+    (name == "reflective-single").then_some(Glazing {
         thickness: 0.006,
         solar_transmittance: 0.23,
         front_solar_reflectance: 0.72,

@@ -389,12 +389,15 @@ impl FloorPlan {
         }
     }
 
-    /// Boundary kind of the wall shared by zones `a` and `b` in `variant`.
+    /// Boundary kind of the wall shared by zones `a` and `b` (plan indices) in `variant`.
     pub fn boundary_kind(&self, variant: Variant, a: usize, b: usize) -> BoundaryKind {
         if variant == Variant::Closed {
             return BoundaryKind::Solid;
         }
-        let (na, nb) = (&self.zones[a].name, &self.zones[b].name);
+        let (Some(za), Some(zb)) = (self.zones.get(a), self.zones.get(b)) else {
+            return BoundaryKind::Air;
+        };
+        let (na, nb) = (&za.name, &zb.name);
         let pinned = self
             .interzone
             .always_solid
@@ -414,7 +417,7 @@ impl FloorPlan {
             field,
             message,
         };
-        check_name(&self.name, "name").map_err(|m| bad("name".into(), m))?;
+        check_name(&self.name).map_err(|m| bad("name".into(), m))?;
         positive(self.ceiling_height, "ceiling_height").map_err(|(f, m)| bad(f, m))?;
         if !self.north_axis.is_finite() {
             return Err(bad(
@@ -445,7 +448,7 @@ impl FloorPlan {
         }
         for (i, z) in self.zones.iter().enumerate() {
             let f = |k: &str| format!("zones[{i}].{k}");
-            check_name(&z.name, &f("name")).map_err(|m| bad(f("name"), m))?;
+            check_name(&z.name).map_err(|m| bad(f("name"), m))?;
             for (k, v) in [("x0", z.x0), ("x1", z.x1), ("y0", z.y0), ("y1", z.y1)] {
                 if !v.is_finite() {
                     return Err(bad(f(k), "must be a finite number of metres".into()));
@@ -514,9 +517,8 @@ impl FloorPlan {
                         ),
                     ));
                 }
-                let strips = geometry::window_strips(self, w, &segments, self.ceiling_height)
+                geometry::window_strips(self, w, &segments, self.ceiling_height)
                     .map_err(|(k, m)| bad(format!("{field}{k}"), m))?;
-                debug_assert_eq!(strips.len(), segments.len());
             }
         }
         Ok(())
@@ -598,7 +600,7 @@ impl FloorPlan {
 }
 
 /// EnergyPlus names: non-empty printable ASCII without the IDF separators.
-fn check_name(name: &str, _field: &str) -> Result<(), String> {
+fn check_name(name: &str) -> Result<(), String> {
     if name.trim().is_empty() {
         return Err("is empty; give it a name".into());
     }
@@ -614,7 +616,7 @@ fn check_name(name: &str, _field: &str) -> Result<(), String> {
     }
     if let Some(c) = name
         .chars()
-        .find(|c| !c.is_ascii_graphic() && *c != ' ' || ",;!".contains(*c))
+        .find(|c| (!c.is_ascii_graphic() && *c != ' ') || ",;!".contains(*c))
     {
         return Err(format!(
             "({name:?}) contains {c:?}; use plain ASCII without , ; or !"

@@ -23,8 +23,11 @@ mod envelope;
 mod expand;
 mod floorplan;
 mod geometry;
+mod hvac;
 mod idf;
 mod schedules;
+mod surfaces;
+mod text;
 mod weather;
 
 #[cfg(test)]
@@ -39,8 +42,7 @@ pub use floorplan::{
     Window, Windows, Zone,
 };
 pub use geometry::{Adjacency, Facade, SharedWall, Strip, WallSegment};
-pub use idf::{
-    METERS, ModelError, ModelSpec, RUN_YEAR, RunPeriod, THERMOSTAT, system_name, write_idf,
-};
+pub use hvac::{THERMOSTAT, system_name};
+pub use idf::{METERS, ModelError, ModelSpec, RUN_YEAR, RunPeriod, write_idf};
 pub use schedules::{HourlyProfile, Schedules, Setpoints, TemperatureUnit, Thermostat};
 pub use weather::{Weather, WeatherError};

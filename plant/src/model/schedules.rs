@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::floorplan::in_range;
-use super::idf::{Idf, num};
+use super::text::{Idf, num};
 
 /// A 24-value hourly profile (fraction of design level) for weekdays and for all other days.
 /// Value `k` holds from hour `k` to hour `k+1`.

@@ -246,7 +246,7 @@ impl Weather {
 }
 
 /// IDF objects as field lists (class first), comments removed.
-fn parse_objects(text: &str) -> Vec<Vec<String>> {
+pub(crate) fn parse_objects(text: &str) -> Vec<Vec<String>> {
     let stripped: String = text
         .lines()
         .map(|l| l.split('!').next().unwrap_or(""))
