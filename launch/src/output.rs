@@ -57,7 +57,7 @@ pub fn write_baseline(out: &Path, report: &BaselineReport) -> Result<()> {
             z.name, z.floor_area_m2, z.mean_temperature_f
         ));
     }
-    csv.push_str(&format!("\nfigure,value,unit\n"));
+    csv.push_str("\nfigure,value,unit\n");
     for (name, value, unit) in baseline_figures(report) {
         csv.push_str(&format!("{name},{value:.4},{unit}\n"));
     }

@@ -52,23 +52,6 @@ pub fn fixture(name: &str) -> PathBuf {
         .join(name)
 }
 
-/// The `vavswarm` binary of this workspace (built by `cargo test --workspace`).
-pub fn vavswarm() -> std::process::Command {
-    // Test executables live in <target>/<profile>/deps; the binaries one folder up.
-    let exe = std::env::current_exe()
-        .expect("the test executable's path")
-        .parent()
-        .and_then(|deps| deps.parent())
-        .expect("a target folder")
-        .join("vavswarm");
-    assert!(
-        exe.is_file(),
-        "{} is missing: run `cargo test --workspace`",
-        exe.display()
-    );
-    std::process::Command::new(exe)
-}
-
 /// The Greenville EPW, written into the cache.
 pub fn greenville_epw() -> PathBuf {
     prepare(&three_days(Variant::Open)).weather

@@ -27,7 +27,7 @@ use std::sync::Arc;
 pub use api::ApiDataPoint;
 pub use errfile::severe_lines;
 pub use locate::Source;
-pub use run::{Controller, Decision, Simulation, run};
+pub use run::{Controller, Decision, METERS, Simulation, run};
 pub use types::*;
 
 /// Everything that can go wrong finding, loading or running EnergyPlus.

@@ -295,13 +295,9 @@ fn write_gains(idf: &mut Idf, plan: &FloorPlan, i: usize) {
     );
 }
 
-/// Meters written at run-period frequency, so an annual total can be read from the .mtr.
-pub const METERS: [&str; 4] = [
-    "Electricity:HVAC",
-    "Heating:Electricity",
-    "Cooling:Electricity",
-    "Fans:Electricity",
-];
+/// Meters written at run-period frequency, so an annual total can be read from the .mtr:
+/// the ones the plant reads every step.
+pub use crate::energyplus::METERS;
 
 fn write_outputs(idf: &mut Idf) {
     for m in METERS {
