@@ -15,6 +15,7 @@
 
 mod api;
 mod errfile;
+mod handoff;
 mod input;
 pub mod locate;
 pub mod meters;

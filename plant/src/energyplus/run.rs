@@ -10,12 +10,12 @@ use std::any::Any;
 use std::cell::RefCell;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
-use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
 use super::api::{Api, StatePtr, message_text};
+use super::handoff::Handoff;
 use super::input;
 use super::types::*;
 use super::{EnergyPlusError, Engine, errfile};
@@ -89,8 +89,8 @@ pub fn run<C: Controller>(
 /// A simulation stepped from the caller's thread: [`Simulation::next_observation`], then
 /// [`Simulation::actuate`] (or [`Simulation::hold`]), until it returns `None`.
 pub struct Simulation {
-    events: Receiver<Event>,
-    replies: Option<SyncSender<Decision>>,
+    events: Arc<Handoff<Event>>,
+    replies: Arc<Handoff<Decision>>,
     thread: Option<JoinHandle<Result<RunSummary, EnergyPlusError>>>,
     zones: Vec<ZoneInfo>,
     pending: Option<u64>,
@@ -103,8 +103,15 @@ enum Event {
 
 /// The controller inside the thread: forwards observations, waits for decisions.
 struct Relay {
-    events: SyncSender<Event>,
-    replies: Receiver<Decision>,
+    events: Arc<Handoff<Event>>,
+    replies: Arc<Handoff<Decision>>,
+}
+
+impl Drop for Relay {
+    fn drop(&mut self) {
+        // The run is over: the stepping side reads the end of the observations.
+        self.events.close();
+    }
 }
 
 impl Controller for Relay {
@@ -123,12 +130,12 @@ impl Simulation {
     /// Starts the run and waits until the model is loaded and its zones are bound (so a bad
     /// model fails here), ready to give the first observation.
     pub fn start(engine: &Engine, spec: RunSpec) -> Result<Simulation, EnergyPlusError> {
-        let (event_tx, events) = sync_channel(1);
-        let (reply_tx, replies) = sync_channel(1);
+        let events = Arc::new(Handoff::default());
+        let replies = Arc::new(Handoff::default());
         let api = engine.api.clone();
         let relay = Relay {
-            events: event_tx,
-            replies,
+            events: events.clone(),
+            replies: replies.clone(),
         };
         let thread = std::thread::Builder::new()
             .name("energyplus".into())
@@ -136,15 +143,15 @@ impl Simulation {
             .map_err(|e| EnergyPlusError::Thread(e.to_string()))?;
         let mut sim = Simulation {
             events,
-            replies: Some(reply_tx),
+            replies,
             thread: Some(thread),
             zones: Vec::new(),
             pending: None,
         };
         match sim.events.recv() {
-            Ok(Event::Started(zones)) => sim.zones = zones,
+            Some(Event::Started(zones)) => sim.zones = zones,
             // The relay always announces the zones first; anything else means the run ended.
-            Ok(Event::Step(_)) | Err(_) => {
+            Some(Event::Step(_)) | None => {
                 return Err(sim.join().err().unwrap_or(EnergyPlusError::Thread(
                     "the run ended before its first step (empty run period?)".into(),
                 )));
@@ -165,7 +172,7 @@ impl Simulation {
             self.reply(Decision::Hold).ok()?;
         }
         match self.events.recv() {
-            Ok(Event::Step(obs)) => {
+            Some(Event::Step(obs)) => {
                 self.pending = Some(obs.step);
                 Some(obs)
             }
@@ -202,8 +209,7 @@ impl Simulation {
                 reason: "no observation is pending: call next_observation first".into(),
             });
         };
-        let sent = self.replies.as_ref().map(|tx| tx.send(decision).is_ok());
-        if sent != Some(true) {
+        if self.replies.send(decision).is_err() {
             return Err(EnergyPlusError::Actuation {
                 step,
                 reason: "the run has ended".into(),
@@ -221,8 +227,9 @@ impl Simulation {
     }
 
     fn join(&mut self) -> Result<RunSummary, EnergyPlusError> {
-        self.replies = None; // a relay waiting for a decision now reads Stop
-        while self.events.try_recv().is_ok() {}
+        self.replies.close(); // a relay waiting for a decision now reads Stop
+        self.events.close();
+        while self.events.try_recv().is_some() {}
         match self.thread.take() {
             Some(thread) => thread
                 .join()
@@ -236,8 +243,8 @@ impl Drop for Simulation {
     fn drop(&mut self) {
         if self.thread.is_some() {
             // Unblock the relay so the thread stops the engine and ends.
-            self.replies = None;
-            drop(std::mem::replace(&mut self.events, sync_channel(0).1));
+            self.replies.close();
+            self.events.close();
             let _ = self.thread.take().map(JoinHandle::join);
         }
     }
