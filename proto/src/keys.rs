@@ -1,0 +1,167 @@
+//! The key-expression scheme, in one place. Every key starts with `vavswarm/<run-id>/`, so
+//! several swarms share one zenoh network without hearing each other.
+//!
+//! | key | message | from -> to |
+//! |---|---|---|
+//! | `vavswarm/<run>/site` | `SiteObservation` | plant -> all |
+//! | `vavswarm/<run>/zone/<i>/sensors` | `ZoneSensors` | plant or gateway -> zone agent i |
+//! | `vavswarm/<run>/zone/<i>/state` | `ZoneState` | zone agent i -> controllers, recorder |
+//! | `vavswarm/<run>/zone/<i>/command` | `ZoneCommand` | controller -> zone agent i |
+//! | `vavswarm/<run>/zone/<i>/actuation` | `ZoneActuation` | zone agent i -> plant or gateway |
+//! | `vavswarm/<run>/episode` | `EpisodeControl` | launcher, plant -> all |
+//! | `vavswarm/<run>/record` | `StepRecord` | plant -> recorder |
+//! | `vavswarm/<run>/alive/<node>` | liveliness token | each node |
+//!
+//! Zones are numbered from 0 in the plant's zone order.
+
+/// A run id that cannot be part of a key.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+#[error("run id {0:?} is not usable in keys: use 1-64 letters, digits, '-', '_' or '.'")]
+pub struct KeyError(pub String);
+
+/// Checks a run id or node name: 1-64 of `[A-Za-z0-9._-]`, so it is one plain key chunk.
+pub fn valid_chunk(text: &str) -> bool {
+    (1..=64).contains(&text.len())
+        && text
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
+}
+
+/// The keys of one run.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Keys {
+    prefix: String,
+}
+
+/// What a key names.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Topic {
+    Site,
+    ZoneSensors(u32),
+    ZoneState(u32),
+    ZoneCommand(u32),
+    ZoneActuation(u32),
+    Episode,
+    Record,
+    Alive(String),
+}
+
+impl Keys {
+    /// The keys of run `run_id`.
+    pub fn new(run_id: &str) -> Result<Keys, KeyError> {
+        if !valid_chunk(run_id) {
+            return Err(KeyError(run_id.to_string()));
+        }
+        Ok(Keys {
+            prefix: format!("vavswarm/{run_id}"),
+        })
+    }
+
+    /// The run id.
+    pub fn run_id(&self) -> &str {
+        &self.prefix["vavswarm/".len()..]
+    }
+
+    /// The key of a topic.
+    pub fn key(&self, topic: &Topic) -> String {
+        let p = &self.prefix;
+        match topic {
+            Topic::Site => format!("{p}/site"),
+            Topic::ZoneSensors(i) => format!("{p}/zone/{i}/sensors"),
+            Topic::ZoneState(i) => format!("{p}/zone/{i}/state"),
+            Topic::ZoneCommand(i) => format!("{p}/zone/{i}/command"),
+            Topic::ZoneActuation(i) => format!("{p}/zone/{i}/actuation"),
+            Topic::Episode => format!("{p}/episode"),
+            Topic::Record => format!("{p}/record"),
+            Topic::Alive(node) => format!("{p}/alive/{node}"),
+        }
+    }
+
+    /// Every zone's key of one kind: `kind` is "sensors", "state", "command" or "actuation".
+    pub fn all_zones(&self, kind: &str) -> String {
+        format!("{}/zone/*/{kind}", self.prefix)
+    }
+
+    /// Every node's liveliness token.
+    pub fn all_alive(&self) -> String {
+        format!("{}/alive/*", self.prefix)
+    }
+
+    /// Everything of this run.
+    pub fn everything(&self) -> String {
+        format!("{}/**", self.prefix)
+    }
+
+    /// What `key` names, if it is a key of this run.
+    pub fn parse(&self, key: &str) -> Option<Topic> {
+        let rest = key.strip_prefix(&self.prefix)?.strip_prefix('/')?;
+        let parts: Vec<&str> = rest.split('/').collect();
+        match parts.as_slice() {
+            ["site"] => Some(Topic::Site),
+            ["episode"] => Some(Topic::Episode),
+            ["record"] => Some(Topic::Record),
+            ["alive", node] if valid_chunk(node) => Some(Topic::Alive(node.to_string())),
+            ["zone", i, kind] => {
+                let i: u32 = i.parse().ok()?;
+                match *kind {
+                    "sensors" => Some(Topic::ZoneSensors(i)),
+                    "state" => Some(Topic::ZoneState(i)),
+                    "command" => Some(Topic::ZoneCommand(i)),
+                    "actuation" => Some(Topic::ZoneActuation(i)),
+                    _ => None,
+                }
+            }
+            _ => None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_topic_parses_back() {
+        let keys = Keys::new("baseline-1").unwrap();
+        for topic in [
+            Topic::Site,
+            Topic::ZoneSensors(0),
+            Topic::ZoneState(5),
+            Topic::ZoneCommand(12),
+            Topic::ZoneActuation(3),
+            Topic::Episode,
+            Topic::Record,
+            Topic::Alive("zone-2".into()),
+        ] {
+            let key = keys.key(&topic);
+            assert!(key.starts_with("vavswarm/baseline-1/"), "{key}");
+            assert_eq!(keys.parse(&key), Some(topic));
+        }
+        assert_eq!(
+            keys.key(&Topic::ZoneState(4)),
+            "vavswarm/baseline-1/zone/4/state"
+        );
+        assert_eq!(keys.all_zones("state"), "vavswarm/baseline-1/zone/*/state");
+    }
+
+    #[test]
+    fn other_runs_and_malformed_keys_are_not_ours() {
+        let keys = Keys::new("a").unwrap();
+        assert_eq!(keys.parse("vavswarm/ab/site"), None);
+        assert_eq!(keys.parse("vavswarm/b/site"), None);
+        assert_eq!(keys.parse("vavswarm/a/zone/x/state"), None);
+        assert_eq!(keys.parse("vavswarm/a/zone/1/temperature"), None);
+        assert_eq!(keys.parse("vavswarm/a/zone/1/state/extra"), None);
+    }
+
+    #[test]
+    fn run_ids_must_be_one_plain_chunk() {
+        for bad in ["", "a/b", "a*", "$x", "with space", &"x".repeat(65)] {
+            assert!(Keys::new(bad).is_err(), "{bad:?}");
+        }
+        assert_eq!(
+            Keys::new("run_2026-12-12.1").unwrap().run_id(),
+            "run_2026-12-12.1"
+        );
+    }
+}
