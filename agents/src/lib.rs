@@ -2,7 +2,17 @@
 //! the bus or the engine, so every algorithm can be read and tested on its own.
 //!
 //! - [`schedule`]: the building's own rule-based schedule (the baseline).
+//! - [`band`]: the paper's logical → physical action (comfort policy → set points, safe band).
+//! - [`intake`]: header checks and drop counts shared by every node.
+//! - [`zone`]: the zone agent (sensors and commands in, state and actuation out).
+//! - [`controller`]: the controller API, the schedule controller, the step collector.
 //! - [`kpi`]: figures computed from zone temperatures and energy, step by step.
+//! - [`recorder`]: the KPIs of a run from the step records that crossed the bus.
 
+pub mod band;
+pub mod controller;
+pub mod intake;
 pub mod kpi;
+pub mod recorder;
 pub mod schedule;
+pub mod zone;

@@ -35,6 +35,18 @@ enum BenchWhat {
         #[arg(long)]
         json: bool,
     },
+    /// The baseline through the whole process swarm vs the same period through the plant alone,
+    /// with the p50/p99 wait of one lock-step round.
+    Swarm {
+        /// Last simulated day (MM-DD); the default is the full year.
+        #[arg(long, default_value = "12-31")]
+        end: MonthDay,
+        /// Where to write the runs and `bench-swarm.json`.
+        #[arg(long, default_value = "runs/bench-swarm")]
+        out: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 #[derive(Debug, Serialize)]
@@ -59,6 +71,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             out,
             json,
         } => plant(end, repeat.max(1), &out, json),
+        BenchWhat::Swarm { end, out, json } => swarm(end, &out, json),
     }
 }
 
@@ -187,6 +200,110 @@ fn plant(end: MonthDay, repeat: u32, out: &std::path::Path, json: bool) -> Resul
     println!(
         "goal: at most {:.1}x the plain run ({} steps)",
         report.goal_ratio, steps
+    );
+    Ok(())
+}
+
+#[derive(Debug, Serialize)]
+struct SwarmBench {
+    days: u32,
+    steps: u64,
+    plant_alone_s: f64,
+    swarm_s: f64,
+    ratio: f64,
+    goal_ratio: f64,
+    /// Time the plant waits for the six zones' actuations after publishing a step, µs: the
+    /// lock-step round trip plant -> zone -> controller -> zone -> plant.
+    round_trip_p50_us: f64,
+    round_trip_p99_us: f64,
+    goal_p50_us: f64,
+}
+
+fn swarm(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
+    let engine = crate::engine()?;
+    let scenario = Scenario {
+        run_period: RunPeriod {
+            end,
+            ..RunPeriod::FULL_YEAR
+        },
+        ..Scenario::default()
+    };
+    let prepared = scenario.prepare(&engine)?;
+    let _ = std::fs::remove_dir_all(out);
+    std::fs::create_dir_all(out)?;
+    eprintln!(
+        "bench: {} days of the baseline, plant alone then the swarm",
+        scenario.run_period.days()
+    );
+
+    let schedule = BuildingSchedule::default();
+    let t = Instant::now();
+    let controller = move |obs: &Observation| {
+        let band = schedule.band(obs.time.is_workday(), obs.time.hour_of_day);
+        Decision::Act(vec![
+            Some(Setpoints::from_fahrenheit(
+                band.heating_f,
+                band.cooling_f
+            ));
+            obs.zones.len()
+        ])
+    };
+    let (alone, _) = energyplus::run(&engine, prepared.run_spec(out.join("alone")), controller)?;
+    let plant_alone = t.elapsed().as_secs_f64();
+    eprintln!("  plant alone   {plant_alone:.2} s");
+
+    let swarm_file = out.join("swarm-in.toml");
+    let file = crate::swarm::SwarmFile {
+        name: "bench".into(),
+        scenario: scenario.clone(),
+        ..toml::from_str("")?
+    };
+    std::fs::write(&swarm_file, toml::to_string_pretty(&file)?)?;
+    let run_dir = out.join("swarm");
+    let t = Instant::now();
+    let status = Command::new(std::env::current_exe()?)
+        .args(["launch", "--quiet", "--json", "--out"])
+        .arg(&run_dir)
+        .arg(&swarm_file)
+        .output()
+        .context("cannot run vavswarm launch")?;
+    let swarm_s = t.elapsed().as_secs_f64();
+    if !status.status.success() {
+        bail!(
+            "the swarm failed: {}",
+            String::from_utf8_lossy(&status.stderr)
+        );
+    }
+    eprintln!("  swarm         {swarm_s:.2} s");
+    let plant: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run_dir.join("plant.json"))?)?;
+    let report = SwarmBench {
+        days: scenario.run_period.days(),
+        steps: alone.steps,
+        plant_alone_s: plant_alone,
+        swarm_s,
+        ratio: swarm_s / plant_alone,
+        goal_ratio: 1.5,
+        round_trip_p50_us: plant["barrier_wait_p50_us"].as_f64().unwrap_or(f64::NAN),
+        round_trip_p99_us: plant["barrier_wait_p99_us"].as_f64().unwrap_or(f64::NAN),
+        goal_p50_us: 100.0,
+    };
+    write_json(&out.join("bench-swarm.json"), &report)?;
+    if json {
+        return print_json(&report);
+    }
+    println!("{:<34} {:>9} {:>8}", "run", "seconds", "ratio");
+    println!(
+        "{:<34} {:>9.2} {:>8}",
+        "plant alone (schedule actuated)", plant_alone, "1.00"
+    );
+    println!(
+        "{:<34} {:>9.2} {:>8.2}",
+        "swarm (9 processes, lock-step)", swarm_s, report.ratio
+    );
+    println!(
+        "lock-step round trip: p50 {:.0} us, p99 {:.0} us (goal p50 <= {:.0} us); swarm goal <= {:.1}x",
+        report.round_trip_p50_us, report.round_trip_p99_us, report.goal_p50_us, report.goal_ratio
     );
     Ok(())
 }

@@ -90,3 +90,20 @@ where
         (self.policy)(obs)
     }
 }
+
+/// The `vavswarm` binary of this workspace (built by `cargo test --workspace`).
+pub fn vavswarm() -> std::process::Command {
+    // Test executables live in <target>/<profile>/deps; the binaries one folder up.
+    let exe = std::env::current_exe()
+        .expect("the test executable's path")
+        .parent()
+        .and_then(|deps| deps.parent())
+        .expect("a target folder")
+        .join("vavswarm");
+    assert!(
+        exe.is_file(),
+        "{} is missing: run `cargo test --workspace`",
+        exe.display()
+    );
+    std::process::Command::new(exe)
+}

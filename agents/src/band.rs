@@ -1,0 +1,226 @@
+//! The paper's logical → physical action: a comfort policy (CCR ON/OFF) becomes a pair of
+//! set points, every set point is kept inside the safe band, and a zone's temperature against
+//! its set points says what its VAV box is doing.
+//!
+//! The bands are defined in °F, as the paper gives them; everything that leaves this module
+//! is in °C, as the wire contract carries it.
+
+use vavswarm_proto::v1::{ComfortPolicy, PhysicalStatus, Setpoints, SimTime};
+
+use crate::schedule::{BandF, BuildingSchedule};
+
+/// Comfort policy ON: heating set point, °F.
+pub const COMFORT_ON_HEATING_F: f64 = 71.0;
+/// Comfort policy ON: cooling set point, °F.
+pub const COMFORT_ON_COOLING_F: f64 = 74.0;
+/// Lower edge of the safe band (and comfort policy OFF's heating set point), °F.
+pub const SAFE_HEATING_F: f64 = 60.0;
+/// Upper edge of the safe band (and comfort policy OFF's cooling set point), °F.
+pub const SAFE_COOLING_F: f64 = 90.0;
+/// A set point this close to a safe edge (°C) is snapped onto it without counting as
+/// clamped: a controller's own °F → °C conversion may differ from ours in the last bits.
+const CLAMP_TOLERANCE_C: f64 = 1e-6;
+/// SimTime.day_of_week of Monday (1 is Sunday).
+const MONDAY: u32 = 2;
+/// SimTime.day_of_week of Friday.
+const FRIDAY: u32 = 6;
+
+/// °F → °C.
+pub fn f_to_c(t_f: f64) -> f64 {
+    (t_f - 32.0) / 1.8
+}
+
+/// °C → °F.
+pub fn c_to_f(t_c: f64) -> f64 {
+    t_c * 1.8 + 32.0
+}
+
+/// A band in °F as set points in °C.
+pub fn band_setpoints(band: BandF) -> Setpoints {
+    Setpoints {
+        heating_c: f_to_c(band.heating_f),
+        cooling_c: f_to_c(band.cooling_f),
+    }
+}
+
+/// The set points of a comfort policy: ON = 71/74 °F, OFF = the safe band 60/90 °F.
+/// `Unspecified` has no set points.
+pub fn policy_setpoints(policy: ComfortPolicy) -> Option<Setpoints> {
+    match policy {
+        ComfortPolicy::On => Some(band_setpoints(BandF {
+            heating_f: COMFORT_ON_HEATING_F,
+            cooling_f: COMFORT_ON_COOLING_F,
+        })),
+        ComfortPolicy::Off => Some(safe_band()),
+        ComfortPolicy::Unspecified => None,
+    }
+}
+
+/// The safe band 60–90 °F as set points in °C.
+pub fn safe_band() -> Setpoints {
+    band_setpoints(BandF {
+        heating_f: SAFE_HEATING_F,
+        cooling_f: SAFE_COOLING_F,
+    })
+}
+
+/// Forces set points into the safe band (the hard constraint) and makes heating ≤ cooling.
+/// A NaN heating set point becomes the band's lower edge, a NaN cooling one its upper edge;
+/// crossed set points (heating above cooling) both become their midpoint. Returns the safe
+/// set points and whether anything had to change.
+pub fn clamp_to_safe_band(setpoints: Setpoints) -> (Setpoints, bool) {
+    let safe = safe_band();
+    let clamp_one = |value: f64, if_nan: f64| -> (f64, bool) {
+        if value.is_nan() {
+            return (if_nan, true);
+        }
+        let clamped = value.clamp(safe.heating_c, safe.cooling_c);
+        (clamped, (clamped - value).abs() > CLAMP_TOLERANCE_C)
+    };
+    let (mut heating_c, heating_clamped) = clamp_one(setpoints.heating_c, safe.heating_c);
+    let (mut cooling_c, cooling_clamped) = clamp_one(setpoints.cooling_c, safe.cooling_c);
+    let crossed = heating_c > cooling_c;
+    if crossed {
+        // Both are inside the band, so their midpoint is too.
+        let mid_c = 0.5 * (heating_c + cooling_c);
+        heating_c = mid_c;
+        cooling_c = mid_c;
+    }
+    (
+        Setpoints {
+            heating_c,
+            cooling_c,
+        },
+        heating_clamped || cooling_clamped || crossed,
+    )
+}
+
+/// What a VAV box does at `temperature_c` under `setpoints`: below the heating set point it
+/// heats, above the cooling set point it cools, in between it idles. `Unspecified` when the
+/// temperature or a set point is NaN.
+pub fn physical_status(temperature_c: f64, setpoints: &Setpoints) -> PhysicalStatus {
+    if temperature_c.is_nan() || setpoints.heating_c.is_nan() || setpoints.cooling_c.is_nan() {
+        PhysicalStatus::Unspecified
+    } else if temperature_c < setpoints.heating_c {
+        PhysicalStatus::Heating
+    } else if temperature_c > setpoints.cooling_c {
+        PhysicalStatus::Cooling
+    } else {
+        PhysicalStatus::Idle
+    }
+}
+
+/// Whether the simulator's calendar says work day: Monday–Friday and not a holiday.
+pub fn is_workday(time: &SimTime) -> bool {
+    (MONDAY..=FRIDAY).contains(&time.day_of_week) && !time.holiday
+}
+
+/// The building schedule's set points (°C, inside the safe band) for a step starting at
+/// `time`. A NaN hour of day falls on the setback band, as every comparison with it fails.
+pub fn schedule_setpoints(schedule: &BuildingSchedule, time: &SimTime) -> Setpoints {
+    let band = schedule.band(is_workday(time), time.hour_of_day);
+    clamp_to_safe_band(band_setpoints(band)).0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn assert_f(value_c: f64, expected_f: f64) {
+        assert!(
+            (c_to_f(value_c) - expected_f).abs() < 1e-9,
+            "{} °F, expected {expected_f} °F",
+            c_to_f(value_c)
+        );
+    }
+
+    #[test]
+    fn policies_map_to_the_papers_bands() {
+        let on = policy_setpoints(ComfortPolicy::On).unwrap();
+        assert_f(on.heating_c, 71.0);
+        assert_f(on.cooling_c, 74.0);
+        let off = policy_setpoints(ComfortPolicy::Off).unwrap();
+        assert_f(off.heating_c, 60.0);
+        assert_f(off.cooling_c, 90.0);
+        assert_eq!(policy_setpoints(ComfortPolicy::Unspecified), None);
+    }
+
+    #[test]
+    fn set_points_outside_the_safe_band_are_clamped() {
+        let (sp, clamped) = clamp_to_safe_band(Setpoints {
+            heating_c: f_to_c(50.0),
+            cooling_c: f_to_c(100.0),
+        });
+        assert!(clamped);
+        assert_f(sp.heating_c, 60.0);
+        assert_f(sp.cooling_c, 90.0);
+
+        let inside = Setpoints {
+            heating_c: f_to_c(68.0),
+            cooling_c: f_to_c(78.0),
+        };
+        assert_eq!(clamp_to_safe_band(inside), (inside, false));
+        // The edges themselves are allowed.
+        assert_eq!(clamp_to_safe_band(safe_band()), (safe_band(), false));
+    }
+
+    #[test]
+    fn nan_and_crossed_set_points_are_made_safe() {
+        let (sp, clamped) = clamp_to_safe_band(Setpoints {
+            heating_c: f64::NAN,
+            cooling_c: f64::NAN,
+        });
+        assert!(clamped);
+        assert_eq!(sp, safe_band());
+
+        let (sp, clamped) = clamp_to_safe_band(Setpoints {
+            heating_c: f64::INFINITY,
+            cooling_c: f64::NEG_INFINITY,
+        });
+        assert!(clamped);
+        assert!(sp.heating_c <= sp.cooling_c);
+        assert_f(sp.heating_c, 75.0);
+
+        let (sp, clamped) = clamp_to_safe_band(Setpoints {
+            heating_c: 24.0,
+            cooling_c: 22.0,
+        });
+        assert!(clamped);
+        assert!((sp.heating_c - 23.0).abs() < 1e-12 && (sp.cooling_c - 23.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn status_follows_the_temperature_against_the_set_points() {
+        let sp = Setpoints {
+            heating_c: 21.0,
+            cooling_c: 24.0,
+        };
+        assert_eq!(physical_status(20.0, &sp), PhysicalStatus::Heating);
+        assert_eq!(physical_status(21.0, &sp), PhysicalStatus::Idle);
+        assert_eq!(physical_status(24.5, &sp), PhysicalStatus::Cooling);
+        assert_eq!(physical_status(f64::NAN, &sp), PhysicalStatus::Unspecified);
+    }
+
+    #[test]
+    fn schedule_follows_the_calendar() {
+        let schedule = BuildingSchedule::default();
+        let monday_10 = SimTime {
+            day_of_week: 2,
+            hour_of_day: 10.0,
+            ..Default::default()
+        };
+        let sp = schedule_setpoints(&schedule, &monday_10);
+        assert_f(sp.heating_c, 71.0);
+        assert_f(sp.cooling_c, 74.0);
+        let holiday = SimTime {
+            holiday: true,
+            ..monday_10
+        };
+        assert_f(schedule_setpoints(&schedule, &holiday).heating_c, 65.0);
+        let sunday = SimTime {
+            day_of_week: 1,
+            ..monday_10
+        };
+        assert_f(schedule_setpoints(&schedule, &sunday).cooling_c, 80.0);
+    }
+}

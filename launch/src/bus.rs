@@ -1,0 +1,170 @@
+//! The zenoh adapter: the only code that touches the transport. Nodes join a swarm's router
+//! on an explicit TCP endpoint (no multicast), publish protobuf messages on the keys of
+//! [`vavswarm_proto::Keys`], and receive what they subscribed to as typed [`Incoming`] events
+//! on a channel, so each node is one loop over events.
+
+use std::sync::mpsc::Sender;
+
+use anyhow::{Context, Result, anyhow};
+use vavswarm_proto::v1::*;
+use vavswarm_proto::{Keys, Message, Topic};
+use zenoh::Wait;
+use zenoh::sample::SampleKind;
+
+/// A message that arrived, decoded by the key it came on.
+#[derive(Debug, Clone)]
+pub enum Incoming {
+    Site(SiteObservation),
+    Sensors(u32, ZoneSensors),
+    State(u32, ZoneState),
+    Command(u32, ZoneCommand),
+    Actuation(u32, ZoneActuation),
+    Episode(EpisodeControl),
+    Record(StepRecord),
+    /// A node's liveliness token appeared (`alive`) or vanished.
+    Alive {
+        node: String,
+        alive: bool,
+    },
+    /// Bytes on one of our keys that are not the message that key carries.
+    Undecodable {
+        key: String,
+    },
+}
+
+fn decode(topic: &Topic, bytes: &[u8]) -> Option<Incoming> {
+    Some(match topic {
+        Topic::Site => Incoming::Site(SiteObservation::decode(bytes).ok()?),
+        Topic::ZoneSensors(i) => Incoming::Sensors(*i, ZoneSensors::decode(bytes).ok()?),
+        Topic::ZoneState(i) => Incoming::State(*i, ZoneState::decode(bytes).ok()?),
+        Topic::ZoneCommand(i) => Incoming::Command(*i, ZoneCommand::decode(bytes).ok()?),
+        Topic::ZoneActuation(i) => Incoming::Actuation(*i, ZoneActuation::decode(bytes).ok()?),
+        Topic::Episode => Incoming::Episode(EpisodeControl::decode(bytes).ok()?),
+        Topic::Record => Incoming::Record(StepRecord::decode(bytes).ok()?),
+        Topic::Alive(_) => return None,
+    })
+}
+
+fn base_config(mode: &str) -> Result<zenoh::Config> {
+    let mut config = zenoh::Config::default();
+    let set = |config: &mut zenoh::Config, key: &str, value: &str| {
+        config
+            .insert_json5(key, value)
+            .map_err(|e| anyhow!("zenoh config {key}: {e}"))
+    };
+    set(&mut config, "mode", &format!("\"{mode}\""))?;
+    set(&mut config, "scouting/multicast/enabled", "false")?;
+    Ok(config)
+}
+
+/// Starts a zenoh router listening on `endpoint` (e.g. `tcp/127.0.0.1:7447`).
+pub fn start_router(endpoint: &str) -> Result<zenoh::Session> {
+    let mut config = base_config("router")?;
+    config
+        .insert_json5("listen/endpoints", &format!("[\"{endpoint}\"]"))
+        .map_err(|e| anyhow!("zenoh listen endpoint {endpoint}: {e}"))?;
+    zenoh::open(config)
+        .wait()
+        .map_err(|e| anyhow!("cannot start the zenoh router on {endpoint}: {e}"))
+}
+
+/// A free TCP port on loopback, for the router.
+pub fn free_loopback_port() -> Result<u16> {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").context("no free loopback port")?;
+    Ok(listener.local_addr()?.port())
+}
+
+/// One node's connection to its swarm.
+pub struct Bus {
+    session: zenoh::Session,
+    pub keys: Keys,
+    subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    liveliness: Vec<zenoh::liveliness::LivelinessToken>,
+}
+
+impl Bus {
+    /// Connects to the router at `endpoint` as a client of run `run_id`.
+    pub fn connect(endpoint: &str, run_id: &str) -> Result<Bus> {
+        let keys = Keys::new(run_id)?;
+        let mut config = base_config("client")?;
+        config
+            .insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]"))
+            .map_err(|e| anyhow!("zenoh connect endpoint {endpoint}: {e}"))?;
+        let session = zenoh::open(config)
+            .wait()
+            .map_err(|e| anyhow!("cannot reach the swarm's zenoh router at {endpoint}: {e}"))?;
+        Ok(Bus {
+            session,
+            keys,
+            subscribers: Vec::new(),
+            liveliness: Vec::new(),
+        })
+    }
+
+    /// Publishes `message` on `topic`.
+    pub fn put(&self, topic: &Topic, message: &impl Message) -> Result<()> {
+        self.put_bytes(&self.keys.key(topic), message.encode_to_vec())
+    }
+
+    /// Publishes raw bytes on a key (for gateways and tests).
+    pub fn put_bytes(&self, key: &str, bytes: Vec<u8>) -> Result<()> {
+        self.session
+            .put(key, bytes)
+            .wait()
+            .map_err(|e| anyhow!("cannot publish on {key}: {e}"))
+    }
+
+    /// Delivers every message on `key_expr` (a key of this run, wildcards allowed) to `events`.
+    pub fn subscribe(&mut self, key_expr: &str, events: Sender<Incoming>) -> Result<()> {
+        let keys = self.keys.clone();
+        let subscriber = self
+            .session
+            .declare_subscriber(key_expr.to_string())
+            .callback(move |sample| {
+                let key = sample.key_expr().as_str();
+                let Some(topic) = keys.parse(key) else { return };
+                let bytes = sample.payload().to_bytes();
+                let event = decode(&topic, &bytes).unwrap_or(Incoming::Undecodable {
+                    key: key.to_string(),
+                });
+                let _ = events.send(event);
+            })
+            .wait()
+            .map_err(|e| anyhow!("cannot subscribe to {key_expr}: {e}"))?;
+        self.subscribers.push(subscriber);
+        Ok(())
+    }
+
+    /// Declares this node alive for as long as the bus lives.
+    pub fn declare_alive(&mut self, node: &str) -> Result<()> {
+        let key = self.keys.key(&Topic::Alive(node.to_string()));
+        let token = self
+            .session
+            .liveliness()
+            .declare_token(key.clone())
+            .wait()
+            .map_err(|e| anyhow!("cannot declare liveliness on {key}: {e}"))?;
+        self.liveliness.push(token);
+        Ok(())
+    }
+
+    /// Delivers the nodes that are alive now, and every later arrival and departure.
+    pub fn watch_alive(&mut self, events: Sender<Incoming>) -> Result<()> {
+        let keys = self.keys.clone();
+        let subscriber = self
+            .session
+            .liveliness()
+            .declare_subscriber(keys.all_alive())
+            .history(true)
+            .callback(move |sample| {
+                if let Some(Topic::Alive(node)) = keys.parse(sample.key_expr().as_str()) {
+                    let alive = sample.kind() == SampleKind::Put;
+                    let _ = events.send(Incoming::Alive { node, alive });
+                }
+            })
+            .wait()
+            .map_err(|e| anyhow!("cannot watch liveliness: {e}"))?;
+        self.subscribers.push(subscriber);
+        Ok(())
+    }
+}

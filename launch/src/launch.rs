@@ -1,0 +1,396 @@
+//! `vavswarm launch`: starts a swarm from its swarm file — the zenoh router, then one OS
+//! process per node — supervises it (restart policies, Ctrl-C), shows progress in simulated
+//! days, and prints the KPIs the recorder computed from what crossed the bus.
+
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::channel;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use vavswarm_proto::Topic;
+use vavswarm_proto::v1::{EpisodeControl, Header, episode_control};
+
+use crate::bus::{self, Bus, Incoming};
+use crate::swarm::{Restart, SwarmFile};
+
+#[derive(Args, Debug)]
+pub struct LaunchArgs {
+    /// The swarm file (docs/swarm.md).
+    pub swarm: PathBuf,
+    /// The run folder (default: runs/<run-id>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Override the swarm file's run id.
+    #[arg(long)]
+    pub run_id: Option<String>,
+    /// Don't copy the nodes' output to the console (it still goes to their log files).
+    #[arg(long)]
+    pub quiet: bool,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// One supervised node.
+struct Node {
+    name: String,
+    args: Vec<String>,
+    restart: Restart,
+    child: Option<Child>,
+    restarts: u32,
+    /// When a dead node is due to start again.
+    restart_at: Option<Instant>,
+    exit: Option<std::process::ExitStatus>,
+}
+
+/// Where the launcher writes.
+struct Logs {
+    dir: PathBuf,
+    console: bool,
+    console_lock: Arc<Mutex<()>>,
+}
+
+impl Logs {
+    /// Copies a child's output into its log file and, prefixed, to the console.
+    fn attach(&self, name: &str, child: &mut Child) -> Result<()> {
+        let path = self.dir.join(format!("{name}.log"));
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        let file = Arc::new(Mutex::new(file));
+        let streams: Vec<Box<dyn std::io::Read + Send>> = [
+            child
+                .stdout
+                .take()
+                .map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
+            child
+                .stderr
+                .take()
+                .map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
+        ]
+        .into_iter()
+        .flatten()
+        .collect();
+        for stream in streams {
+            let (file, console, lock, prefix) = (
+                file.clone(),
+                self.console,
+                self.console_lock.clone(),
+                name.to_string(),
+            );
+            std::thread::spawn(move || {
+                for line in BufReader::new(stream).lines().map_while(Result::ok) {
+                    if let Ok(mut f) = file.lock() {
+                        let _ = writeln!(f, "{line}");
+                    }
+                    if console {
+                        let _guard = lock.lock();
+                        eprintln!("[{prefix:>10}] {line}");
+                    }
+                }
+            });
+        }
+        Ok(())
+    }
+}
+
+fn spawn(node: &mut Node, logs: &Logs) -> Result<()> {
+    let exe = std::env::current_exe().context("cannot find the vavswarm executable")?;
+    let mut command = Command::new(exe);
+    command
+        .args(&node.args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .env("VAVSWARM_NODE", &node.name);
+    // Its own process group: a Ctrl-C at the terminal reaches the launcher only, which then
+    // stops the episode cleanly instead of every node dying mid-step.
+    #[cfg(unix)]
+    std::os::unix::process::CommandExt::process_group(&mut command, 0);
+    let mut child = command
+        .spawn()
+        .with_context(|| format!("cannot start node {}", node.name))?;
+    logs.attach(&node.name, &mut child)?;
+    node.child = Some(child);
+    node.exit = None;
+    Ok(())
+}
+
+fn kill_all(nodes: &mut [Node]) {
+    for node in nodes.iter_mut() {
+        if let Some(mut child) = node.child.take() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+/// Runs the swarm; returns whether the episode completed.
+pub fn run(args: LaunchArgs) -> Result<bool> {
+    let mut swarm = SwarmFile::load(&args.swarm)?;
+    if let Some(id) = &args.run_id {
+        swarm.run_id = Some(id.clone());
+        swarm.validate()?;
+    }
+    let run_id = swarm.resolve_run_id();
+    let run_dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs").join(&run_id));
+    if run_dir.join("swarm.toml").exists() {
+        bail!(
+            "{} already holds a run; choose another run_id or --out",
+            run_dir.display()
+        );
+    }
+    let log_dir = run_dir.join("logs");
+    std::fs::create_dir_all(&log_dir)
+        .with_context(|| format!("cannot create {}", log_dir.display()))?;
+    let resolved = run_dir.join("swarm.toml");
+    std::fs::write(&resolved, toml::to_string_pretty(&swarm)?)
+        .with_context(|| format!("cannot write {}", resolved.display()))?;
+
+    let port = if swarm.bus.port == 0 {
+        bus::free_loopback_port()?
+    } else {
+        swarm.bus.port
+    };
+    let endpoint = format!("tcp/{}:{port}", swarm.bus.host);
+    let _router = bus::start_router(&endpoint)?;
+    eprintln!(
+        "vavswarm: run {run_id}, router on {endpoint}, run folder {}",
+        run_dir.display()
+    );
+
+    let base = |kind: &str| {
+        vec![
+            "node".to_string(),
+            kind.to_string(),
+            "--swarm".into(),
+            resolved.display().to_string(),
+            "--endpoint".into(),
+            endpoint.clone(),
+        ]
+    };
+    let mut nodes = vec![Node {
+        name: "recorder".into(),
+        args: base("recorder"),
+        restart: swarm.recorder.restart,
+        child: None,
+        restarts: 0,
+        restart_at: None,
+        exit: None,
+    }];
+    if swarm.controller.kind != "none" {
+        nodes.push(Node {
+            name: "controller".into(),
+            args: base("controller"),
+            restart: swarm.controller.restart,
+            child: None,
+            restarts: 0,
+            restart_at: None,
+            exit: None,
+        });
+    }
+    for i in 0..swarm.zones.count {
+        let mut args = base("zone");
+        args.extend(["--zone".to_string(), i.to_string()]);
+        nodes.push(Node {
+            name: format!("zone-{i}"),
+            args,
+            restart: swarm.zones.restart,
+            child: None,
+            restarts: 0,
+            restart_at: None,
+            exit: None,
+        });
+    }
+    nodes.push(Node {
+        name: "plant".into(),
+        args: base("plant"),
+        restart: Restart::Never,
+        child: None,
+        restarts: 0,
+        restart_at: None,
+        exit: None,
+    });
+
+    let logs = Logs {
+        dir: log_dir,
+        console: !args.quiet,
+        console_lock: Arc::new(Mutex::new(())),
+    };
+    let interrupted = Arc::new(AtomicBool::new(false));
+    {
+        let flag = interrupted.clone();
+        ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
+            .context("cannot handle Ctrl-C")?;
+    }
+    // The launcher's own view of the run: progress from the site observations.
+    let (tx, events) = channel();
+    let mut watcher = Bus::connect(&endpoint, &run_id)?;
+    watcher.subscribe(&watcher.keys.key(&Topic::Site), tx)?;
+    let days = swarm.scenario.run_period.days();
+    let progress = crate::baseline::day_progress(days, &run_id, !args.json);
+    let first_day = swarm.scenario.run_period.begin.day_of_year();
+
+    for node in nodes.iter_mut() {
+        spawn(node, &logs)?;
+    }
+    let plant = nodes.len() - 1;
+    let mut stop_sent_at: Option<Instant> = None;
+    let completed = loop {
+        while let Ok(event) = events.try_recv() {
+            if let Incoming::Site(site) = event
+                && let Some(t) = site.time
+            {
+                progress.set_position(u64::from(t.day_of_year.saturating_sub(first_day)));
+            }
+        }
+        if interrupted.load(Ordering::SeqCst) && stop_sent_at.is_none() {
+            progress.suspend(|| {
+                eprintln!("vavswarm: interrupted; stopping the episode (again to force)")
+            });
+            let stop = EpisodeControl {
+                header: Some(Header {
+                    run_id: run_id.clone(),
+                    episode: crate::nodes::plant::EPISODE,
+                    step: 0,
+                    sim_hours: 0.0,
+                }),
+                kind: episode_control::Kind::Stop as i32,
+                reason: "interrupted".into(),
+                total_steps: 0,
+            };
+            watcher.put(&Topic::Episode, &stop)?;
+            stop_sent_at = Some(Instant::now());
+            interrupted.store(false, Ordering::SeqCst);
+        } else if interrupted.load(Ordering::SeqCst)
+            || stop_sent_at.is_some_and(|t| t.elapsed() > Duration::from_secs(20))
+        {
+            kill_all(&mut nodes);
+            break false;
+        }
+        // Restarting a node only makes sense while the plant still runs.
+        let plant_running = nodes[plant].exit.is_none();
+        for (i, node) in nodes.iter_mut().enumerate() {
+            if let Some(child) = node.child.as_mut()
+                && let Ok(Some(status)) = child.try_wait()
+            {
+                node.child = None;
+                node.exit = Some(status);
+                if i == plant {
+                    continue;
+                }
+                let failed = !status.success();
+                match node.restart {
+                    Restart::OnFailure {
+                        max_restarts,
+                        backoff_ms,
+                    } if failed && node.restarts < max_restarts && plant_running => {
+                        let backoff = Duration::from_millis(backoff_ms << node.restarts.min(10));
+                        progress.suspend(|| {
+                            eprintln!(
+                                "vavswarm: {} exited ({status}); restarting in {} ms",
+                                node.name,
+                                backoff.as_millis()
+                            )
+                        });
+                        node.restart_at = Some(Instant::now() + backoff);
+                    }
+                    _ if failed => {
+                        progress.suspend(|| eprintln!("vavswarm: {} exited ({status})", node.name))
+                    }
+                    _ => {}
+                }
+            }
+            if node.child.is_none() && node.restart_at.is_some_and(|t| Instant::now() >= t) {
+                node.restart_at = None;
+                node.restarts += 1;
+                spawn(node, &logs)?;
+            }
+        }
+        if let Some(status) = nodes[plant].exit {
+            // The plant is done: the recorder writes the summary, the others stop on their own.
+            wait_for_exit(&mut nodes, Duration::from_secs(10));
+            kill_all(&mut nodes);
+            break status.success() && stop_sent_at.is_none();
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    progress.finish_and_clear();
+    report(&run_dir, &nodes, completed, args.json)?;
+    Ok(completed)
+}
+
+fn wait_for_exit(nodes: &mut [Node], timeout: Duration) {
+    let deadline = Instant::now() + timeout;
+    while Instant::now() < deadline {
+        let mut running = false;
+        for node in nodes.iter_mut() {
+            if let Some(child) = node.child.as_mut() {
+                match child.try_wait() {
+                    Ok(Some(status)) => {
+                        node.exit = Some(status);
+                        node.child = None;
+                    }
+                    _ => running = true,
+                }
+            }
+        }
+        if !running {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn report(run_dir: &Path, nodes: &[Node], completed: bool, json: bool) -> Result<()> {
+    let summary_path = run_dir.join("summary.json");
+    let summary: Option<serde_json::Value> = std::fs::read_to_string(&summary_path)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok());
+    let plant: Option<serde_json::Value> = std::fs::read_to_string(run_dir.join("plant.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok());
+    let restarts: serde_json::Map<String, serde_json::Value> = nodes
+        .iter()
+        .filter(|n| n.restarts > 0)
+        .map(|n| (n.name.clone(), n.restarts.into()))
+        .collect();
+    let out = serde_json::json!({
+        "completed": completed,
+        "run_folder": run_dir,
+        "summary": summary,
+        "plant": plant,
+        "restarts": restarts,
+    });
+    if json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    println!("run folder {}", run_dir.display());
+    match &summary {
+        Some(s) => println!("{}", serde_json::to_string_pretty(&s["kpis"])?),
+        None => println!("no summary.json: the recorder did not finish (see logs/recorder.log)"),
+    }
+    if !restarts.is_empty() {
+        println!("restarts: {}", serde_json::Value::Object(restarts));
+    }
+    println!(
+        "{}",
+        if completed {
+            "episode completed"
+        } else {
+            "episode did NOT complete"
+        }
+    );
+    Ok(())
+}

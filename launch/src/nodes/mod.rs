@@ -1,0 +1,119 @@
+//! The swarm's node processes. Each reads the resolved swarm file, joins the bus, and loops
+//! over typed events handing each to the plain-Rust logic of `vavswarm-agents`.
+
+pub mod controller;
+pub mod plant;
+pub mod recorder;
+pub mod zone;
+
+use std::collections::BTreeSet;
+use std::path::PathBuf;
+use std::sync::mpsc::{Receiver, RecvTimeoutError};
+use std::time::{Duration, Instant};
+
+use anyhow::{Result, bail};
+use clap::{Args, ValueEnum};
+use vavswarm_plant::energyplus::SimTime as PlantTime;
+use vavswarm_proto::v1::{Header, SimTime};
+
+use crate::bus::Incoming;
+use crate::swarm::SwarmFile;
+
+/// Weekday working hours of the paper's KPIs: 08:00 to 17:00.
+pub const WORKING_HOURS: (f64, f64) = (8.0, 17.0);
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum NodeKind {
+    Plant,
+    Zone,
+    Controller,
+    Recorder,
+}
+
+/// `vavswarm node <kind>`: one node of a swarm (the launcher starts these).
+#[derive(Args, Debug)]
+pub struct NodeArgs {
+    #[arg(value_enum)]
+    pub kind: NodeKind,
+    /// The resolved swarm file of the run (in its run folder).
+    #[arg(long)]
+    pub swarm: PathBuf,
+    /// The zenoh router to join, e.g. tcp/127.0.0.1:7447.
+    #[arg(long)]
+    pub endpoint: String,
+    /// The zone index (zone nodes only).
+    #[arg(long)]
+    pub zone: Option<u32>,
+}
+
+/// Runs one node until its episode ends.
+pub fn run(args: NodeArgs) -> Result<()> {
+    let swarm = SwarmFile::load(&args.swarm)?;
+    let run_dir = args.swarm.parent().map(PathBuf::from).unwrap_or_default();
+    match args.kind {
+        NodeKind::Plant => plant::run(&swarm, &run_dir, &args.endpoint),
+        NodeKind::Zone => {
+            let Some(zone) = args.zone else {
+                bail!("a zone node needs --zone <index>")
+            };
+            zone::run(&swarm, zone, &args.endpoint)
+        }
+        NodeKind::Controller => controller::run(&swarm, &args.endpoint),
+        NodeKind::Recorder => recorder::run(&swarm, &run_dir, &args.endpoint),
+    }
+}
+
+/// Whether a step starts in the paper's working hours.
+pub fn working_hours(time: &PlantTime) -> bool {
+    time.in_hours(WORKING_HOURS.0, WORKING_HOURS.1)
+}
+
+/// The wire form of the plant's calendar.
+pub fn sim_time(t: &PlantTime) -> SimTime {
+    SimTime {
+        month: t.month.into(),
+        day: t.day.into(),
+        day_of_week: t.day_of_week.into(),
+        holiday: t.holiday,
+        day_of_year: t.day_of_year.into(),
+        hour_of_day: t.hour_of_day,
+        step_hours: t.step_hours,
+    }
+}
+
+/// The header of a step's messages.
+pub fn header(run_id: &str, episode: u32, step: u64, t: &PlantTime) -> Header {
+    Header {
+        run_id: run_id.to_string(),
+        episode,
+        step,
+        sim_hours: (f64::from(t.day_of_year) - 1.0) * 24.0 + t.hour_of_day,
+    }
+}
+
+/// Waits until every node in `expected` has declared itself alive; names the missing ones
+/// when `timeout` passes.
+pub fn wait_for_nodes(
+    events: &Receiver<Incoming>,
+    expected: &[String],
+    timeout: Duration,
+) -> Result<()> {
+    let mut missing: BTreeSet<&str> = expected.iter().map(String::as_str).collect();
+    let deadline = Instant::now() + timeout;
+    while !missing.is_empty() {
+        match events.recv_timeout(deadline.saturating_duration_since(Instant::now())) {
+            Ok(Incoming::Alive { node, alive: true }) => {
+                missing.remove(node.as_str());
+            }
+            Ok(_) => {}
+            Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => {
+                bail!(
+                    "these nodes did not come alive within {:.0} s: {} (see their logs in the run folder)",
+                    timeout.as_secs_f64(),
+                    missing.into_iter().collect::<Vec<_>>().join(", ")
+                );
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,311 @@
+//! The plant node: EnergyPlus behind the bus. Each control step it publishes the site and
+//! every zone's sensors, waits until every zone's actuation of that step has arrived (the
+//! lock-step barrier) or the timeout passes — then it holds that zone's previous set points
+//! and records that it did —, applies them, and publishes the record of the step before.
+
+use std::path::Path;
+use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use vavswarm_plant::energyplus::{
+    self, Controller, Decision, Engine, Observation, Setpoints, ZoneInfo,
+};
+use vavswarm_proto::Topic;
+use vavswarm_proto::v1::*;
+
+use crate::bus::{Bus, Incoming};
+use crate::nodes::{header, sim_time, wait_for_nodes, working_hours};
+use crate::swarm::SwarmFile;
+
+/// The episode a launch runs (one per launch for now).
+pub const EPISODE: u32 = 1;
+
+/// What the plant node reports when it is done (written to `plant.json`).
+#[derive(Debug, serde::Serialize)]
+pub struct PlantReport {
+    pub steps: u64,
+    pub zones: Vec<ZoneInfo>,
+    pub hvac_energy_j: f64,
+    /// Zone-steps whose actuation missed the barrier (previous set points held).
+    pub missed_zone_steps: u64,
+    pub stopped_early: bool,
+    /// Mean and 99th percentile of the barrier wait, µs (lock-step only).
+    pub barrier_wait_p50_us: f64,
+    pub barrier_wait_p99_us: f64,
+    pub seconds: f64,
+}
+
+struct PlantNode {
+    bus: Bus,
+    events: Receiver<Incoming>,
+    run_id: String,
+    barrier: bool,
+    actuation_timeout: std::time::Duration,
+    zones: usize,
+    /// The set points in force, per zone (None: the model's own schedule).
+    applied: Vec<Option<Setpoints>>,
+    /// The record of the step being simulated, published once its energy is known.
+    pending: Option<StepRecord>,
+    published_energy_j: f64,
+    missed: u64,
+    waits_us: Vec<f64>,
+    stop_requested: bool,
+    error: Option<anyhow::Error>,
+}
+
+impl PlantNode {
+    fn publish_pending(&mut self, energy: &vavswarm_plant::energyplus::StepEnergy) {
+        if let Some(mut record) = self.pending.take() {
+            record.hvac_energy_j = energy.hvac_j;
+            record.heating_energy_j = energy.heating_j;
+            record.cooling_energy_j = energy.cooling_j;
+            record.fan_energy_j = energy.fans_j;
+            self.published_energy_j += energy.hvac_j;
+            if let Err(e) = self.bus.put(&Topic::Record, &record) {
+                self.error.get_or_insert(e);
+            }
+        }
+    }
+
+    /// Collects the actuations of `step`: all of them (barrier) or what has come (free run).
+    fn gather(&mut self, step: u64) -> Vec<Option<ZoneActuation>> {
+        let mut got: Vec<Option<ZoneActuation>> = vec![None; self.zones];
+        let mut missing = self.zones;
+        let started = Instant::now();
+        let deadline = started + self.actuation_timeout;
+        loop {
+            let event = if self.barrier && missing > 0 {
+                match self
+                    .events
+                    .recv_timeout(deadline.saturating_duration_since(Instant::now()))
+                {
+                    Ok(event) => event,
+                    Err(RecvTimeoutError::Timeout) => break,
+                    Err(RecvTimeoutError::Disconnected) => break,
+                }
+            } else {
+                match self.events.try_recv() {
+                    Ok(event) => event,
+                    Err(_) => break,
+                }
+            };
+            match event {
+                Incoming::Actuation(zone, a) => {
+                    let ours = a.header.as_ref().is_some_and(|h| {
+                        h.run_id == self.run_id
+                            && h.episode == EPISODE
+                            && (h.step == step || !self.barrier)
+                    });
+                    let zone = zone as usize;
+                    if ours && zone < self.zones && a.zone as usize == zone {
+                        if got[zone].is_none() {
+                            missing -= 1;
+                        }
+                        got[zone] = Some(a);
+                    }
+                }
+                Incoming::Episode(e)
+                    if e.kind() == episode_control::Kind::Stop
+                        || e.kind() == episode_control::Kind::Reset =>
+                {
+                    self.stop_requested = true;
+                }
+                _ => {}
+            }
+        }
+        if self.barrier {
+            self.waits_us.push(started.elapsed().as_secs_f64() * 1e6);
+        }
+        got
+    }
+}
+
+impl Controller for PlantNode {
+    fn start(&mut self, zones: &[ZoneInfo]) {
+        self.zones = zones.len();
+        self.applied = vec![None; zones.len()];
+    }
+
+    fn decide(&mut self, obs: &Observation) -> Decision {
+        self.publish_pending(&obs.last_step_energy);
+        if self.stop_requested || self.error.is_some() {
+            return Decision::Stop;
+        }
+        let head = header(&self.run_id, EPISODE, obs.step, &obs.time);
+        let time = sim_time(&obs.time);
+        let working = working_hours(&obs.time);
+        let site = SiteObservation {
+            header: Some(head.clone()),
+            time: Some(time),
+            outdoor_drybulb_c: obs.site.outdoor_drybulb_c,
+            outdoor_rh_pct: obs.site.outdoor_rh_pct,
+            working_hours: working,
+            hvac_energy_j: obs.last_step_energy.hvac_j,
+            heating_energy_j: obs.last_step_energy.heating_j,
+            cooling_energy_j: obs.last_step_energy.cooling_j,
+            fan_energy_j: obs.last_step_energy.fans_j,
+            zone_count: self.zones as u32,
+        };
+        let mut sent = self.bus.put(&Topic::Site, &site);
+        for (i, z) in obs.zones.iter().enumerate() {
+            let sensors = ZoneSensors {
+                header: Some(head.clone()),
+                zone: i as u32,
+                temperature_c: z.temperature_c,
+                rh_pct: z.rh_pct,
+                heating_setpoint_c: z.heating_setpoint_c,
+                cooling_setpoint_c: z.cooling_setpoint_c,
+                time: Some(time),
+                working_hours: working,
+            };
+            sent = sent.and(self.bus.put(&Topic::ZoneSensors(i as u32), &sensors));
+        }
+        if let Err(e) = sent {
+            self.error = Some(e);
+            return Decision::Stop;
+        }
+        let got = self.gather(obs.step);
+        let mut zones = Vec::with_capacity(self.zones);
+        for (i, actuation) in got.iter().enumerate() {
+            let missed = actuation.is_none();
+            if let Some(a) = actuation {
+                self.applied[i] = Some(Setpoints {
+                    heating_c: a.heating_setpoint_c,
+                    cooling_c: a.cooling_setpoint_c,
+                });
+            } else {
+                self.missed += 1;
+            }
+            let z = &obs.zones[i];
+            zones.push(ZoneStep {
+                temperature_c: z.temperature_c,
+                rh_pct: z.rh_pct,
+                heating_setpoint_c: self.applied[i]
+                    .map(|s| s.heating_c)
+                    .unwrap_or(z.heating_setpoint_c),
+                cooling_setpoint_c: self.applied[i]
+                    .map(|s| s.cooling_c)
+                    .unwrap_or(z.cooling_setpoint_c),
+                policy: actuation.as_ref().map(|a| a.policy).unwrap_or_default(),
+                mode: actuation.as_ref().map(|a| a.mode).unwrap_or_default(),
+                missed,
+            });
+        }
+        self.pending = Some(StepRecord {
+            header: Some(head),
+            time: Some(time),
+            outdoor_drybulb_c: obs.site.outdoor_drybulb_c,
+            outdoor_rh_pct: obs.site.outdoor_rh_pct,
+            working_hours: working,
+            zones,
+            ..Default::default()
+        });
+        Decision::Act(self.applied.clone())
+    }
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+}
+
+/// Runs the plant node until the episode ends; writes `plant.json` into `run_dir`.
+pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
+    let run_id = swarm
+        .run_id
+        .clone()
+        .context("the swarm file has no run id")?;
+    let (tx, events) = channel();
+    let mut bus = Bus::connect(endpoint, &run_id)?;
+    bus.subscribe(&bus.keys.all_zones("actuation"), tx.clone())?;
+    bus.subscribe(&bus.keys.key(&Topic::Episode), tx.clone())?;
+    bus.watch_alive(tx)?;
+    bus.declare_alive("plant")?;
+
+    let engine = Engine::find_or_provision()?;
+    let prepared = swarm.scenario.prepare(&engine)?;
+    wait_for_nodes(&events, &swarm.expected_nodes(), swarm.timeouts.startup())?;
+
+    let total_steps =
+        u64::from(swarm.scenario.run_period.days()) * 24 * u64::from(swarm.scenario.steps_per_hour);
+    let episode = |kind: episode_control::Kind, reason: &str, step: u64| EpisodeControl {
+        header: Some(Header {
+            run_id: run_id.clone(),
+            episode: EPISODE,
+            step,
+            sim_hours: 0.0,
+        }),
+        kind: kind as i32,
+        reason: reason.to_string(),
+        total_steps,
+    };
+    bus.put(
+        &Topic::Episode,
+        &episode(episode_control::Kind::Start, "started", 0),
+    )?;
+    tracing::info!(total_steps, "episode started");
+
+    let node = PlantNode {
+        bus,
+        events,
+        run_id: run_id.clone(),
+        barrier: swarm.plant.barrier,
+        actuation_timeout: swarm.timeouts.actuation(),
+        zones: 0,
+        applied: Vec::new(),
+        pending: None,
+        published_energy_j: 0.0,
+        missed: 0,
+        waits_us: Vec::new(),
+        stop_requested: false,
+        error: None,
+    };
+    let started = Instant::now();
+    let spec = prepared.run_spec(run_dir.join("energyplus"));
+    let (summary, mut node) = energyplus::run(&engine, spec, node)?;
+    // The last step's energy is only known now: the run total minus what was published.
+    let last = vavswarm_plant::energyplus::StepEnergy {
+        hvac_j: summary.energy.hvac_j - node.published_energy_j,
+        ..Default::default()
+    };
+    node.publish_pending(&last);
+    if summary.zones.len() != swarm.zones.count as usize {
+        bail!(
+            "the model has {} controllable zones but the swarm file starts {} zone agents (zones.count)",
+            summary.zones.len(),
+            swarm.zones.count
+        );
+    }
+    let reason = if summary.stopped_early {
+        "stopped"
+    } else {
+        "completed"
+    };
+    node.bus.put(
+        &Topic::Episode,
+        &episode(episode_control::Kind::Stop, reason, summary.steps),
+    )?;
+    if let Some(e) = node.error.take() {
+        return Err(e);
+    }
+    let mut waits = std::mem::take(&mut node.waits_us);
+    waits.sort_by(f64::total_cmp);
+    let report = PlantReport {
+        steps: summary.steps,
+        zones: summary.zones.clone(),
+        hvac_energy_j: summary.energy.hvac_j,
+        missed_zone_steps: node.missed,
+        stopped_early: summary.stopped_early,
+        barrier_wait_p50_us: percentile(&waits, 0.5),
+        barrier_wait_p99_us: percentile(&waits, 0.99),
+        seconds: started.elapsed().as_secs_f64(),
+    };
+    crate::output::write_json(&run_dir.join("plant.json"), &report)?;
+    tracing::info!(steps = summary.steps, reason, "episode ended");
+    // Give the last messages time to leave before the session closes.
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    Ok(())
+}

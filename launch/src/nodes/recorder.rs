@@ -1,0 +1,165 @@
+//! The recorder node: writes every step record that crossed the bus to `steps.csv`, and the
+//! KPIs computed from them alone to `summary.json`, when the episode ends.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+use std::sync::mpsc::{RecvTimeoutError, channel};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use vavswarm_agents::recorder::{KpiConfig, Kpis};
+use vavswarm_plant::model::FloorPlan;
+use vavswarm_proto::Topic;
+use vavswarm_proto::v1::episode_control::Kind;
+use vavswarm_proto::v1::{StepRecord, ZoneState};
+
+use crate::bus::{Bus, Incoming};
+use crate::output::write_json;
+use crate::swarm::SwarmFile;
+
+const IDLE_EXIT: Duration = Duration::from_secs(600);
+/// After the plant says the episode is over, records still in flight get this long.
+const DRAIN: Duration = Duration::from_secs(3);
+
+fn csv_row(w: &mut impl Write, r: &StepRecord) -> std::io::Result<()> {
+    let (step, hours) = r
+        .header
+        .as_ref()
+        .map(|h| (h.step, h.sim_hours))
+        .unwrap_or_default();
+    write!(
+        w,
+        "{step},{hours:.4},{:.3},{:.2},{},{:.1}",
+        r.outdoor_drybulb_c, r.outdoor_rh_pct, r.working_hours as u8, r.hvac_energy_j
+    )?;
+    for z in &r.zones {
+        write!(
+            w,
+            ",{:.3},{:.2},{:.2},{:.2},{},{},{}",
+            z.temperature_c,
+            z.rh_pct,
+            z.heating_setpoint_c,
+            z.cooling_setpoint_c,
+            z.policy,
+            z.mode,
+            z.missed as u8
+        )?;
+    }
+    writeln!(w)
+}
+
+/// The KPI settings of the swarm's building.
+fn kpi_config(swarm: &SwarmFile) -> KpiConfig {
+    let plan = FloorPlan::builtin(&swarm.scenario.plan)
+        .or_else(|_| FloorPlan::load(&swarm.scenario.plan))
+        .ok();
+    let (floor_area_m2, zone_names) = match &plan {
+        Some(plan) => (
+            plan.total_area(),
+            plan.zones.iter().map(|z| z.name.clone()).collect(),
+        ),
+        None => (
+            f64::NAN,
+            (0..swarm.zones.count)
+                .map(|i| format!("zone {i}"))
+                .collect(),
+        ),
+    };
+    KpiConfig {
+        floor_area_m2,
+        zone_names,
+        ..KpiConfig::default()
+    }
+}
+
+pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
+    let run_id = swarm
+        .run_id
+        .clone()
+        .context("the swarm file has no run id")?;
+    let (tx, events) = channel();
+    let mut bus = Bus::connect(endpoint, &run_id)?;
+    bus.subscribe(&bus.keys.key(&Topic::Record), tx.clone())?;
+    bus.subscribe(&bus.keys.all_zones("state"), tx.clone())?;
+    bus.subscribe(&bus.keys.key(&Topic::Episode), tx)?;
+    bus.declare_alive("recorder")?;
+
+    let csv_path = run_dir.join("steps.csv");
+    let mut csv = BufWriter::new(
+        File::create(&csv_path).with_context(|| format!("cannot write {}", csv_path.display()))?,
+    );
+    let mut header = String::from("step,sim_hours,outdoor_c,outdoor_rh,working_hours,hvac_j");
+    for i in 0..swarm.zones.count {
+        for f in [
+            "t_c",
+            "rh",
+            "heat_sp_c",
+            "cool_sp_c",
+            "policy",
+            "mode",
+            "missed",
+        ] {
+            header.push_str(&format!(",zone{i}_{f}"));
+        }
+    }
+    writeln!(csv, "{header}")?;
+
+    let mut kpis = Kpis::new(&run_id, kpi_config(swarm));
+    let mut last_states: Vec<Option<ZoneState>> = vec![None; swarm.zones.count as usize];
+    let mut undecodable = 0u64;
+    let mut finish: Option<(Instant, u64)> = None; // (when STOP came, steps it announced)
+    let mut last_heard = Instant::now();
+    loop {
+        if let Some((since, steps)) = finish
+            && (kpis.steps() >= steps || since.elapsed() >= DRAIN)
+        {
+            break;
+        }
+        let wait = if finish.is_some() {
+            Duration::from_millis(50)
+        } else {
+            IDLE_EXIT
+        };
+        let event = match events.recv_timeout(wait) {
+            Ok(e) => {
+                last_heard = Instant::now();
+                e
+            }
+            Err(RecvTimeoutError::Timeout)
+                if finish.is_some() || last_heard.elapsed() < IDLE_EXIT =>
+            {
+                continue;
+            }
+            Err(_) => break,
+        };
+        match event {
+            Incoming::Record(record) => {
+                let fresh = kpis.add(&record); // duplicates and strangers are counted, not written
+                if fresh {
+                    csv_row(&mut csv, &record)?;
+                }
+            }
+            Incoming::State(i, state) => {
+                if let Some(slot) = last_states.get_mut(i as usize) {
+                    *slot = Some(state);
+                }
+            }
+            Incoming::Episode(e) if matches!(e.kind(), Kind::Stop | Kind::Reset) => {
+                finish = Some((Instant::now(), e.total_steps));
+            }
+            Incoming::Undecodable { .. } => undecodable += 1,
+            _ => {}
+        }
+    }
+    csv.flush()?;
+    let dropped_by_zones: u64 = last_states.iter().flatten().map(|s| s.dropped).sum();
+    let summary = serde_json::json!({
+        "run_id": run_id,
+        "kpis": kpis.summary(),
+        "dropped_messages": { "by_zone_agents": dropped_by_zones, "undecodable_at_recorder": undecodable },
+    });
+    write_json(&run_dir.join("summary.json"), &summary)?;
+    tracing::info!(steps = kpis.steps(), "summary written");
+    Ok(())
+}

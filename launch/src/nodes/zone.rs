@@ -1,0 +1,125 @@
+//! A zone agent process: turns its zone's sensors into zone state, and the controller's
+//! command into the set points the plant (or a real gateway) applies. The logic — validation,
+//! the safe band, the fall-back schedule — is `vavswarm_agents::zone::ZoneAgent`; this loop
+//! only moves messages and keeps the deadline.
+
+use std::sync::mpsc::{RecvTimeoutError, channel};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use vavswarm_agents::schedule::BuildingSchedule;
+use vavswarm_agents::zone::{ZoneAgent, ZoneAgentConfig};
+use vavswarm_proto::Topic;
+use vavswarm_proto::v1::episode_control::Kind;
+
+use crate::bus::{Bus, Incoming};
+use crate::swarm::SwarmFile;
+
+/// How long the agent stays up without hearing anything before it decides the run is over.
+const IDLE_EXIT: Duration = Duration::from_secs(600);
+
+pub fn run(swarm: &SwarmFile, zone: u32, endpoint: &str) -> Result<()> {
+    let run_id = swarm
+        .run_id
+        .clone()
+        .context("the swarm file has no run id")?;
+    let (tx, events) = channel();
+    let mut bus = Bus::connect(endpoint, &run_id)?;
+    bus.subscribe(&bus.keys.key(&Topic::ZoneSensors(zone)), tx.clone())?;
+    bus.subscribe(&bus.keys.key(&Topic::ZoneCommand(zone)), tx.clone())?;
+    bus.subscribe(&bus.keys.key(&Topic::Episode), tx.clone())?;
+    bus.watch_alive(tx)?;
+    bus.declare_alive(&format!("zone-{zone}"))?;
+
+    let mut agent = ZoneAgent::new(ZoneAgentConfig {
+        run_id,
+        zone,
+        fallback_after_steps: swarm.timeouts.fallback_after_steps,
+        schedule: BuildingSchedule::default(),
+    });
+    let controller_expected = swarm.controller.kind != "none";
+    let mut controller_alive = false;
+    // Set while the current step waits for its command: act at this instant without one.
+    let mut deadline: Option<Instant> = None;
+    let mut last_heard = Instant::now();
+    // A zone restarted mid-episode missed its start: it joins the episode of the sensors.
+    let mut in_episode = false;
+    loop {
+        let wait = deadline
+            .map(|d| d.saturating_duration_since(Instant::now()))
+            .unwrap_or(IDLE_EXIT);
+        let event = match events.recv_timeout(wait) {
+            Ok(event) => {
+                last_heard = Instant::now();
+                event
+            }
+            Err(RecvTimeoutError::Timeout) if deadline.is_some() => {
+                // No command in time: hold the last one, or fall back to the schedule.
+                bus.put(&Topic::ZoneActuation(zone), &agent.actuation())?;
+                deadline = None;
+                continue;
+            }
+            Err(_) if last_heard.elapsed() >= IDLE_EXIT => {
+                tracing::warn!("nothing heard for {} s; exiting", IDLE_EXIT.as_secs());
+                return Ok(());
+            }
+            Err(_) => continue,
+        };
+        match event {
+            Incoming::Sensors(key_zone, sensors) if key_zone == zone => {
+                if !in_episode && let Some(h) = &sensors.header {
+                    agent.start_episode(h.episode);
+                    in_episode = true;
+                }
+                if deadline.is_some() {
+                    // A new step before the old one was answered: answer it first.
+                    bus.put(&Topic::ZoneActuation(zone), &agent.actuation())?;
+                }
+                if let Some(state) = agent.on_sensors(&sensors) {
+                    bus.put(&Topic::ZoneState(zone), &state)?;
+                    if agent.command_ready() {
+                        // Its command came ahead of the sensors.
+                        bus.put(&Topic::ZoneActuation(zone), &agent.actuation())?;
+                        deadline = None;
+                    } else if controller_expected && controller_alive {
+                        deadline = Some(Instant::now() + swarm.timeouts.command());
+                    } else {
+                        // Nobody to wait for: act at once (schedule fall-back).
+                        bus.put(&Topic::ZoneActuation(zone), &agent.actuation())?;
+                        deadline = None;
+                    }
+                }
+            }
+            Incoming::Command(key_zone, command) if key_zone == zone => {
+                let accepted = agent.on_command(&command);
+                if accepted && deadline.is_some() {
+                    bus.put(&Topic::ZoneActuation(zone), &agent.actuation())?;
+                    deadline = None;
+                }
+            }
+            Incoming::Undecodable { key } => {
+                tracing::debug!(key, "undecodable message dropped");
+                agent.count_undecodable();
+            }
+            Incoming::Episode(e) => match e.kind() {
+                Kind::Start => {
+                    agent.start_episode(e.header.map(|h| h.episode).unwrap_or(0));
+                    in_episode = true;
+                }
+                Kind::Stop | Kind::Reset => {
+                    tracing::info!(counters = ?agent.counters(), "episode over");
+                    return Ok(());
+                }
+                Kind::Unspecified => {}
+            },
+            Incoming::Alive { node, alive } if node == "controller" => {
+                controller_alive = alive;
+                if !alive && deadline.is_some() {
+                    bus.put(&Topic::ZoneActuation(zone), &agent.actuation())?;
+                    deadline = None;
+                }
+            }
+            _ => {}
+        }
+    }
+}

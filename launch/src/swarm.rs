@@ -1,0 +1,350 @@
+//! The swarm file: one declarative picture of a run (docs/swarm.md).
+
+use std::path::Path;
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use serde::{Deserialize, Serialize};
+use vavswarm_plant::scenario::Scenario;
+
+/// A whole swarm: the scenario, the bus, the nodes and their timeouts.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SwarmFile {
+    /// A short name; the run id is `<name>-<unix time>` unless `run_id` is given.
+    #[serde(default = "default_name")]
+    pub name: String,
+    /// The namespace of every key of this run (`vavswarm/<run_id>/...`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run_id: Option<String>,
+    #[serde(default)]
+    pub scenario: Scenario,
+    #[serde(default)]
+    pub bus: BusConfig,
+    #[serde(default)]
+    pub timeouts: Timeouts,
+    #[serde(default)]
+    pub plant: PlantNode,
+    #[serde(default)]
+    pub zones: ZoneNodes,
+    #[serde(default)]
+    pub controller: ControllerNode,
+    #[serde(default)]
+    pub recorder: RecorderNode,
+}
+
+fn default_name() -> String {
+    "swarm".into()
+}
+
+/// Where the zenoh router listens.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BusConfig {
+    /// Loopback address of the router the launcher starts.
+    #[serde(default = "default_host")]
+    pub host: String,
+    /// TCP port; 0 picks a free one.
+    #[serde(default)]
+    pub port: u16,
+}
+
+fn default_host() -> String {
+    "127.0.0.1".into()
+}
+
+impl Default for BusConfig {
+    fn default() -> Self {
+        BusConfig {
+            host: default_host(),
+            port: 0,
+        }
+    }
+}
+
+/// How long each node waits for the others.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Timeouts {
+    /// The plant waits this long for every node to be alive before the episode starts.
+    #[serde(default = "default_startup")]
+    pub startup_s: f64,
+    /// The plant's lock-step barrier: how long it waits for a zone's actuation before it holds
+    /// the zone's previous set points.
+    #[serde(default = "default_actuation")]
+    pub actuation_ms: u64,
+    /// How long a zone agent waits for its command after its sensors before it acts without.
+    #[serde(default = "default_command")]
+    pub command_ms: u64,
+    /// Steps without a command after which a zone follows its copy of the building schedule.
+    #[serde(default = "default_fallback")]
+    pub fallback_after_steps: u32,
+}
+
+fn default_startup() -> f64 {
+    30.0
+}
+fn default_actuation() -> u64 {
+    2000
+}
+fn default_command() -> u64 {
+    500
+}
+fn default_fallback() -> u32 {
+    3
+}
+
+impl Default for Timeouts {
+    fn default() -> Self {
+        Timeouts {
+            startup_s: default_startup(),
+            actuation_ms: default_actuation(),
+            command_ms: default_command(),
+            fallback_after_steps: default_fallback(),
+        }
+    }
+}
+
+impl Timeouts {
+    pub fn startup(&self) -> Duration {
+        Duration::from_secs_f64(self.startup_s)
+    }
+    pub fn actuation(&self) -> Duration {
+        Duration::from_millis(self.actuation_ms)
+    }
+    pub fn command(&self) -> Duration {
+        Duration::from_millis(self.command_ms)
+    }
+}
+
+/// When a node that died is started again.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case", tag = "policy")]
+pub enum Restart {
+    /// A dead node stays dead.
+    Never,
+    /// Restarted when it exits with a failure (or is killed), at most `max_restarts` times,
+    /// `backoff_ms` after it died (doubling each time).
+    OnFailure {
+        #[serde(default = "default_max_restarts")]
+        max_restarts: u32,
+        #[serde(default = "default_backoff")]
+        backoff_ms: u64,
+    },
+}
+
+fn default_max_restarts() -> u32 {
+    3
+}
+fn default_backoff() -> u64 {
+    200
+}
+
+impl Default for Restart {
+    fn default() -> Self {
+        Restart::OnFailure {
+            max_restarts: default_max_restarts(),
+            backoff_ms: default_backoff(),
+        }
+    }
+}
+
+/// The plant node.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantNode {
+    /// `true`: step k waits for every zone's actuation of step k (lock-step); `false`: the
+    /// plant runs free and applies whatever actuation has arrived.
+    #[serde(default = "yes")]
+    pub barrier: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl Default for PlantNode {
+    fn default() -> Self {
+        PlantNode { barrier: true }
+    }
+}
+
+/// The zone agents: one template fanned out to `count` processes.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ZoneNodes {
+    /// Zone processes; must equal the number of zones the plant controls.
+    #[serde(default = "default_zones")]
+    pub count: u32,
+    #[serde(default)]
+    pub restart: Restart,
+}
+
+fn default_zones() -> u32 {
+    6
+}
+
+impl Default for ZoneNodes {
+    fn default() -> Self {
+        ZoneNodes {
+            count: default_zones(),
+            restart: Restart::default(),
+        }
+    }
+}
+
+/// The controller node.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerNode {
+    /// `schedule` (the building's own), or `none` (no controller: the zones fall back).
+    #[serde(default = "default_controller")]
+    pub kind: String,
+    #[serde(default)]
+    pub restart: Restart,
+}
+
+fn default_controller() -> String {
+    "schedule".into()
+}
+
+impl Default for ControllerNode {
+    fn default() -> Self {
+        ControllerNode {
+            kind: default_controller(),
+            restart: Restart::default(),
+        }
+    }
+}
+
+/// The recorder node.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecorderNode {
+    #[serde(default)]
+    pub restart: Restart,
+}
+
+/// Controller kinds this build knows.
+pub const CONTROLLERS: &[&str] = &["schedule", "none"];
+
+impl SwarmFile {
+    /// Reads and validates a swarm file.
+    pub fn load(path: &Path) -> Result<SwarmFile> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read the swarm file {}", path.display()))?;
+        let swarm: SwarmFile = toml::from_str(&text)
+            .with_context(|| format!("{} is not a valid swarm file", path.display()))?;
+        swarm
+            .validate()
+            .with_context(|| format!("{} is not a valid swarm file", path.display()))?;
+        Ok(swarm)
+    }
+
+    /// Checks every field, naming the bad one.
+    pub fn validate(&self) -> Result<()> {
+        self.scenario.validate()?;
+        if let Some(id) = &self.run_id
+            && !vavswarm_proto::keys::valid_chunk(id)
+        {
+            bail!("run_id: {id:?} must be 1-64 letters, digits, '-', '_' or '.'");
+        }
+        if !vavswarm_proto::keys::valid_chunk(&self.name) {
+            bail!(
+                "name: {:?} must be 1-64 letters, digits, '-', '_' or '.'",
+                self.name
+            );
+        }
+        if self.zones.count == 0 || self.zones.count > 64 {
+            bail!("zones.count: {} must be between 1 and 64", self.zones.count);
+        }
+        if !CONTROLLERS.contains(&self.controller.kind.as_str()) {
+            bail!(
+                "controller.kind: {:?} is not one of {}",
+                self.controller.kind,
+                CONTROLLERS.join(", ")
+            );
+        }
+        let t = &self.timeouts;
+        if !(t.startup_s > 0.0 && t.startup_s.is_finite()) {
+            bail!(
+                "timeouts.startup_s: {} must be a positive number of seconds",
+                t.startup_s
+            );
+        }
+        if t.actuation_ms == 0 {
+            bail!("timeouts.actuation_ms must be positive");
+        }
+        if t.command_ms == 0 || t.command_ms >= t.actuation_ms {
+            bail!(
+                "timeouts.command_ms: {} must be positive and below timeouts.actuation_ms ({}), so a zone acts before the plant gives up on it",
+                t.command_ms,
+                t.actuation_ms
+            );
+        }
+        if self.bus.host != "127.0.0.1" && self.bus.host != "localhost" && self.bus.host != "::1" {
+            bail!(
+                "bus.host: {:?}: the launcher starts its router on loopback only",
+                self.bus.host
+            );
+        }
+        Ok(())
+    }
+
+    /// The run id: the given one, or `<name>-<unix time>`.
+    pub fn resolve_run_id(&mut self) -> String {
+        if self.run_id.is_none() {
+            let stamp = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_secs())
+                .unwrap_or(0);
+            self.run_id = Some(format!("{}-{stamp}", self.name));
+        }
+        self.run_id.clone().unwrap_or_default()
+    }
+
+    /// The node names the plant waits for.
+    pub fn expected_nodes(&self) -> Vec<String> {
+        let mut nodes: Vec<String> = (0..self.zones.count).map(|i| format!("zone-{i}")).collect();
+        if self.controller.kind != "none" {
+            nodes.push("controller".into());
+        }
+        nodes.push("recorder".into());
+        nodes
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_empty_file_is_the_baseline_swarm() {
+        let swarm: SwarmFile = toml::from_str("").unwrap();
+        swarm.validate().unwrap();
+        assert_eq!(swarm.zones.count, 6);
+        assert_eq!(swarm.controller.kind, "schedule");
+        assert_eq!(swarm.expected_nodes().len(), 8);
+    }
+
+    #[test]
+    fn bad_fields_are_named() {
+        let bad = |text: &str, field: &str| {
+            let err = match toml::from_str::<SwarmFile>(text) {
+                Err(e) => e.to_string(),
+                Ok(s) => format!("{:#}", s.validate().unwrap_err()),
+            };
+            assert!(err.contains(field), "{text:?} -> {err}");
+        };
+        bad("[zones]\ncount = 0\n", "zones.count");
+        bad("[controller]\nkind = \"dqn9\"\n", "controller.kind");
+        bad(
+            "[timeouts]\ncommand_ms = 5000\nactuation_ms = 100\n",
+            "timeouts.command_ms",
+        );
+        bad("[zones]\ncont = 6\n", "cont");
+        bad("run_id = \"a/b\"\n", "run_id");
+        bad("[zones.restart]\npolicy = \"sometimes\"\n", "sometimes");
+        bad("[scenario]\nsteps_per_hour = 7\n", "steps_per_hour");
+    }
+}

@@ -1,0 +1,326 @@
+//! The multi-process swarm on loopback: `vavswarm launch` with the real engine, two January
+//! days (576 lock-step rounds), and the faults a deployment meets.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use vavswarm_tests::vavswarm;
+
+const DAYS: u64 = 2;
+const STEPS: u64 = DAYS * 24 * 12;
+
+/// A swarm file for two January days, with `top` (plain keys) and `extra` (tables) added.
+fn swarm_file(dir: &Path, name: &str, top: &str, extra: &str) -> PathBuf {
+    let path = dir.join(format!("{name}.toml"));
+    let text = format!(
+        "name = \"{name}\"\n{top}\n[scenario]\nplan = \"plan-a\"\nvariant = \"open\"\nlocation = \"greenville\"\n\
+         run_period = {{ begin = \"01-04\", end = \"01-05\" }}\n{extra}\n"
+    );
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn launch(swarm: &Path, out: &Path) -> Command {
+    let mut command = vavswarm();
+    command
+        .args(["launch", "--quiet", "--json", "--out"])
+        .arg(out)
+        .arg(swarm);
+    command.stdout(Stdio::piped()).stderr(Stdio::piped());
+    command
+}
+
+fn finished(child: Child) -> (Output, serde_json::Value) {
+    let output = child.wait_with_output().unwrap();
+    let report = serde_json::from_slice(&output.stdout).unwrap_or_else(|e| {
+        panic!(
+            "no JSON report ({e}): {}",
+            String::from_utf8_lossy(&output.stderr)
+        )
+    });
+    (output, report)
+}
+
+/// The KPIs of the run's (only) episode.
+fn episode(report: &serde_json::Value) -> &serde_json::Value {
+    &report["summary"]["kpis"]["episodes"][0]
+}
+
+fn kpi_energy_mj(report: &serde_json::Value) -> f64 {
+    episode(report)["energy"]["hvac_mj"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("no energy in {report}"))
+}
+
+/// The plant alone, our schedule through the actuators (what the swarm's controller does), in
+/// a process of its own: EnergyPlus runs in one process are bit-exact, runs side by side in one
+/// process are not (see the plant tests).
+fn plant_alone_mj() -> f64 {
+    static ALONE: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
+    *ALONE.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let output = vavswarm()
+            .args([
+                "simulate",
+                "--control",
+                "schedule",
+                "--begin",
+                "01-04",
+                "--end",
+                "01-05",
+                "--json",
+                "--out",
+            ])
+            .arg(dir.path())
+            .output()
+            .unwrap();
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+        report["energy_mj"]["hvac"].as_f64().unwrap()
+    })
+}
+
+fn csv_rows(out: &Path) -> u64 {
+    std::fs::read_to_string(out.join("steps.csv"))
+        .unwrap()
+        .lines()
+        .count() as u64
+        - 1
+}
+
+/// The pids of a run's node processes whose command line holds `needle`.
+fn node_pids(run_dir: &Path, needle: &str) -> Vec<u32> {
+    let swarm = run_dir.join("swarm.toml").display().to_string();
+    let mut pids = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else {
+            continue;
+        };
+        let cmdline = String::from_utf8_lossy(&cmdline).replace('\0', " ");
+        if cmdline.contains(&swarm) && cmdline.contains(needle) {
+            pids.push(pid);
+        }
+    }
+    pids
+}
+
+/// Waits until the plant has simulated `steps` steps (its records reach the recorder).
+fn wait_for_steps(out: &Path, steps: u64) {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while Instant::now() < deadline {
+        if std::fs::read_to_string(out.join("steps.csv"))
+            .map(|t| t.lines().count() as u64)
+            .unwrap_or(0)
+            > steps
+        {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    panic!("the swarm never reached step {steps}");
+}
+
+fn kill(pid: u32) {
+    Command::new("kill")
+        .args(["-9", &pid.to_string()])
+        .status()
+        .unwrap();
+}
+
+#[test]
+fn the_baseline_swarm_uses_the_energy_of_the_plant_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let swarm = swarm_file(dir.path(), "baseline", "", "");
+    let (output, report) = finished(launch(&swarm, &out).spawn().unwrap());
+    assert!(output.status.success(), "{report}");
+    assert_eq!(report["completed"], true);
+    assert_eq!(report["plant"]["steps"], STEPS);
+    assert_eq!(
+        report["plant"]["missed_zone_steps"], 0,
+        "lock-step with no faults misses nothing"
+    );
+    assert_eq!(
+        csv_rows(&out),
+        STEPS,
+        "every step record reached the recorder"
+    );
+    let swarm_mj = kpi_energy_mj(&report);
+    let alone_mj = plant_alone_mj();
+    // Separate processes are bit-exact: the same set points give the same joules.
+    assert!(
+        (swarm_mj - alone_mj).abs() <= 1e-9 * alone_mj,
+        "swarm {swarm_mj} MJ, plant alone {alone_mj} MJ"
+    );
+    for file in [
+        "swarm.toml",
+        "summary.json",
+        "plant.json",
+        "logs/plant.log",
+        "logs/zone-5.log",
+    ] {
+        assert!(out.join(file).is_file(), "{file} missing");
+    }
+}
+
+#[test]
+fn a_killed_zone_process_is_restarted_and_the_records_stay_complete() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let swarm = swarm_file(
+        dir.path(),
+        "killzone",
+        "",
+        "[timeouts]\nactuation_ms = 400\ncommand_ms = 100\n",
+    );
+    let child = launch(&swarm, &out).spawn().unwrap();
+    wait_for_steps(&out, 100);
+    let pids = node_pids(&out, "--zone 2");
+    assert_eq!(pids.len(), 1, "one zone-2 process");
+    kill(pids[0]);
+    let (output, report) = finished(child);
+    assert!(output.status.success(), "{report}");
+    assert_eq!(report["restarts"]["zone-2"], 1, "{report}");
+    assert_eq!(report["plant"]["steps"], STEPS);
+    assert_eq!(csv_rows(&out), STEPS, "no record lost");
+    let kpis = episode(&report);
+    assert!(
+        kpis["missed_zone_steps"].as_u64().unwrap() >= 1,
+        "the dead zone's steps are counted: {kpis}"
+    );
+}
+
+#[test]
+fn a_dead_controller_makes_the_zones_fall_back_to_the_schedule() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let swarm = swarm_file(
+        dir.path(),
+        "deadcontroller",
+        "",
+        "[controller]\nkind = \"schedule\"\nrestart = { policy = \"never\" }\n[timeouts]\nactuation_ms = 400\ncommand_ms = 100\n",
+    );
+    let child = launch(&swarm, &out).spawn().unwrap();
+    wait_for_steps(&out, 100);
+    let pids = node_pids(&out, "node controller");
+    assert_eq!(pids.len(), 1);
+    kill(pids[0]);
+    let (output, report) = finished(child);
+    assert!(output.status.success(), "{report}");
+    assert_eq!(report["plant"]["steps"], STEPS);
+    let kpis = episode(&report);
+    assert!(
+        kpis["fallback_zone_steps"].as_u64().unwrap() > 6 * 100,
+        "zones follow the schedule on their own: {kpis}"
+    );
+    // The zones' own schedule is the controller's: the energy stays that of the baseline.
+    let alone = plant_alone_mj();
+    assert!(
+        (kpi_energy_mj(&report) - alone).abs() < 1e-3 * alone,
+        "{report}"
+    );
+}
+
+#[test]
+fn a_bad_swarm_file_is_refused_naming_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let swarm = swarm_file(dir.path(), "bad", "", "[zones]\ncount = 0\n");
+    let output = launch(&swarm, &dir.path().join("run")).output().unwrap();
+    assert_eq!(output.status.code(), Some(1));
+    let text = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        text.contains("zones.count") && !text.contains("panicked"),
+        "{text}"
+    );
+}
+
+#[test]
+fn foreign_run_ids_and_garbage_payloads_are_ignored_and_counted() {
+    use vavswarm_proto::v1::{Header, ZoneSensors};
+    use vavswarm_proto::{Keys, Message, Topic};
+    use zenoh::Wait;
+
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let run_id = format!("intruders-{}", std::process::id());
+    let swarm = swarm_file(
+        dir.path(),
+        "intruders",
+        &format!("run_id = \"{run_id}\""),
+        &format!("[bus]\nport = {port}\n"),
+    );
+    let child = launch(&swarm, &out).spawn().unwrap();
+    wait_for_steps(&out, 50);
+
+    // Someone else on the same network: a stranger speaking our keys with the wrong run id,
+    // and bytes that are no message at all.
+    let mut config = zenoh::Config::default();
+    config.insert_json5("mode", "\"client\"").unwrap();
+    config
+        .insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    config
+        .insert_json5("connect/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]"))
+        .unwrap();
+    let session = zenoh::open(config).wait().unwrap();
+    let keys = Keys::new(&run_id).unwrap();
+    let stranger = ZoneSensors {
+        header: Some(Header {
+            run_id: "someone-else".into(),
+            episode: 1,
+            step: 1_000_000,
+            sim_hours: 0.0,
+        }),
+        zone: 1,
+        temperature_c: 40.0,
+        rh_pct: 50.0,
+        ..Default::default()
+    };
+    for _ in 0..20 {
+        session
+            .put(keys.key(&Topic::ZoneSensors(1)), stranger.encode_to_vec())
+            .wait()
+            .unwrap();
+        session
+            .put(
+                keys.key(&Topic::ZoneSensors(1)),
+                vec![0xff, 0xfe, 0x01, 0x07],
+            )
+            .wait()
+            .unwrap();
+        session
+            .put(keys.key(&Topic::ZoneCommand(3)), b"not protobuf".to_vec())
+            .wait()
+            .unwrap();
+    }
+    drop(session);
+
+    let (output, report) = finished(child);
+    assert!(output.status.success(), "{report}");
+    assert_eq!(report["plant"]["steps"], STEPS);
+    let dropped = report["summary"]["dropped_messages"]["by_zone_agents"]
+        .as_u64()
+        .unwrap();
+    assert!(
+        dropped >= 60,
+        "60 bad messages were sent, {dropped} counted: {report}"
+    );
+    let alone = plant_alone_mj();
+    assert!(
+        (kpi_energy_mj(&report) - alone).abs() <= 1e-9 * alone,
+        "the intruders changed nothing: {report}"
+    );
+}
