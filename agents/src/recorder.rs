@@ -491,6 +491,7 @@ mod tests {
             policy: policy.unwrap_or(ComfortPolicy::Unspecified).into(),
             mode: Mode::Commanded.into(),
             missed: false,
+            dropped: 0,
         }
     }
 

@@ -256,10 +256,14 @@ impl ZoneAgent {
                 cooling_setpoint_c: setback.cooling_c,
                 policy: ComfortPolicy::Unspecified.into(),
                 mode: Mode::Fallback.into(),
+                dropped: self.counters.dropped.total(),
             };
         };
         if let Some(done) = &current.actuation {
-            return done.clone();
+            return ZoneActuation {
+                dropped: self.counters.dropped.total(),
+                ..done.clone()
+            };
         }
         let command = current.command;
         let schedule = Applied {
@@ -300,6 +304,7 @@ impl ZoneAgent {
             cooling_setpoint_c: applied.setpoints.cooling_c,
             policy: applied.policy.into(),
             mode: mode.into(),
+            dropped: self.counters.dropped.total(),
         };
         self.last_faults = faults;
         self.last_actuation = Some(actuation.clone());

@@ -9,6 +9,7 @@ use anyhow::{Context, Result, anyhow};
 use vavswarm_proto::v1::*;
 use vavswarm_proto::{Keys, Message, Topic};
 use zenoh::Wait;
+use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;
 
 /// A message that arrived, decoded by the key it came on.
@@ -106,10 +107,14 @@ impl Bus {
         self.put_bytes(&self.keys.key(topic), message.encode_to_vec())
     }
 
-    /// Publishes raw bytes on a key (for gateways and tests).
+    /// Publishes raw bytes on a key (for gateways and tests). Never dropped under load
+    /// (a lost step record is a hole in the KPIs), and never held back for batching (every
+    /// message is on the critical path of a lock-step round).
     pub fn put_bytes(&self, key: &str, bytes: Vec<u8>) -> Result<()> {
         self.session
             .put(key, bytes)
+            .congestion_control(CongestionControl::Block)
+            .express(true)
             .wait()
             .map_err(|e| anyhow!("cannot publish on {key}: {e}"))
     }

@@ -64,7 +64,9 @@ pub fn run(swarm: &SwarmFile, endpoint: &str) -> Result<()> {
                 }
                 done
             }
-            Some(Incoming::State(_, state)) => collector.add_state(state),
+            Some(Incoming::State(key_zone, state)) if key_zone == state.zone => {
+                collector.add_state(state)
+            }
             Some(Incoming::Episode(e)) => match e.kind() {
                 Kind::Start => {
                     controller.start_episode(e.header.map(|h| h.episode).unwrap_or(0));

@@ -45,6 +45,8 @@ struct PlantNode {
     zones: usize,
     /// The set points in force, per zone (None: the model's own schedule).
     applied: Vec<Option<Setpoints>>,
+    /// Each zone agent's dropped-message count, from its last actuation.
+    last_dropped: Vec<u64>,
     /// The record of the step being simulated, published once its energy is known.
     pending: Option<StepRecord>,
     published_energy_j: f64,
@@ -125,6 +127,7 @@ impl Controller for PlantNode {
     fn start(&mut self, zones: &[ZoneInfo]) {
         self.zones = zones.len();
         self.applied = vec![None; zones.len()];
+        self.last_dropped = vec![0; zones.len()];
     }
 
     fn decide(&mut self, obs: &Observation) -> Decision {
@@ -190,7 +193,14 @@ impl Controller for PlantNode {
                 policy: actuation.as_ref().map(|a| a.policy).unwrap_or_default(),
                 mode: actuation.as_ref().map(|a| a.mode).unwrap_or_default(),
                 missed,
+                dropped: actuation
+                    .as_ref()
+                    .map(|a| a.dropped)
+                    .unwrap_or(self.last_dropped[i]),
             });
+            if let Some(a) = actuation {
+                self.last_dropped[i] = a.dropped;
+            }
         }
         self.pending = Some(StepRecord {
             header: Some(head),
@@ -256,6 +266,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
         actuation_timeout: swarm.timeouts.actuation(),
         zones: 0,
         applied: Vec::new(),
+        last_dropped: Vec::new(),
         pending: None,
         published_energy_j: 0.0,
         missed: 0,

@@ -11,8 +11,8 @@ use anyhow::{Context, Result};
 use vavswarm_agents::recorder::{KpiConfig, Kpis};
 use vavswarm_plant::model::FloorPlan;
 use vavswarm_proto::Topic;
+use vavswarm_proto::v1::StepRecord;
 use vavswarm_proto::v1::episode_control::Kind;
-use vavswarm_proto::v1::{StepRecord, ZoneState};
 
 use crate::bus::{Bus, Incoming};
 use crate::output::write_json;
@@ -81,7 +81,6 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
     let (tx, events) = channel();
     let mut bus = Bus::connect(endpoint, &run_id)?;
     bus.subscribe(&bus.keys.key(&Topic::Record), tx.clone())?;
-    bus.subscribe(&bus.keys.all_zones("state"), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx)?;
     bus.declare_alive("recorder")?;
 
@@ -106,7 +105,8 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
     writeln!(csv, "{header}")?;
 
     let mut kpis = Kpis::new(&run_id, kpi_config(swarm));
-    let mut last_states: Vec<Option<ZoneState>> = vec![None; swarm.zones.count as usize];
+    // Each zone agent's dropped-message count, as its last record carried it.
+    let mut dropped: Vec<u64> = vec![0; swarm.zones.count as usize];
     let mut undecodable = 0u64;
     let mut finish: Option<(Instant, u64)> = None; // (when STOP came, steps it announced)
     let mut last_heard = Instant::now();
@@ -138,11 +138,9 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
                 let fresh = kpis.add(&record); // duplicates and strangers are counted, not written
                 if fresh {
                     csv_row(&mut csv, &record)?;
-                }
-            }
-            Incoming::State(i, state) => {
-                if let Some(slot) = last_states.get_mut(i as usize) {
-                    *slot = Some(state);
+                    for (slot, zone) in dropped.iter_mut().zip(&record.zones) {
+                        *slot = (*slot).max(zone.dropped);
+                    }
                 }
             }
             Incoming::Episode(e) if matches!(e.kind(), Kind::Stop | Kind::Reset) => {
@@ -153,7 +151,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
         }
     }
     csv.flush()?;
-    let dropped_by_zones: u64 = last_states.iter().flatten().map(|s| s.dropped).sum();
+    let dropped_by_zones: u64 = dropped.iter().sum();
     let summary = serde_json::json!({
         "run_id": run_id,
         "kpis": kpis.summary(),
