@@ -265,7 +265,8 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
                     step: 0,
                     sim_hours: 0.0,
                 }),
-                kind: episode_control::Kind::Stop as i32,
+                // A request: the plant ends the simulation and announces STOP itself.
+                kind: episode_control::Kind::Reset as i32,
                 reason: "interrupted".into(),
                 total_steps: 0,
             };

@@ -324,3 +324,22 @@ fn foreign_run_ids_and_garbage_payloads_are_ignored_and_counted() {
         "the intruders changed nothing: {report}"
     );
 }
+
+#[test]
+fn ctrl_c_stops_every_node_and_keeps_the_records_up_to_the_last_step() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let swarm = swarm_file(dir.path(), "interrupted", "", "");
+    let child = launch(&swarm, &out).spawn().unwrap();
+    wait_for_steps(&out, 100);
+    Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    let (output, report) = finished(child);
+    assert_eq!(output.status.code(), Some(1), "an interrupted episode is not a success: {report}");
+    assert_eq!(report["completed"], false);
+    assert!(node_pids(&out, "node").is_empty(), "no node outlives the launcher");
+    let steps = report["plant"]["steps"].as_u64().unwrap();
+    assert!(steps > 100 && steps < STEPS, "stopped part-way: {steps}");
+    // The step the stop arrived at was not simulated: every other one has its record.
+    assert_eq!(csv_rows(&out), steps - 1);
+    assert_eq!(episode(&report)["steps"], steps - 1);
+}

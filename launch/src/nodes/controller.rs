@@ -72,8 +72,9 @@ pub fn run(swarm: &SwarmFile, endpoint: &str) -> Result<()> {
                     controller.start_episode(e.header.map(|h| h.episode).unwrap_or(0));
                     None
                 }
-                Kind::Stop | Kind::Reset => return Ok(()),
-                Kind::Unspecified => None,
+                Kind::Stop => return Ok(()),
+                // A stop request is the plant's to act on; its STOP follows.
+                Kind::Reset | Kind::Unspecified => None,
             },
             Some(_) => None,
             None => match oldest_open {

@@ -50,6 +50,8 @@ struct PlantNode {
     /// The record of the step being simulated, published once its energy is known.
     pending: Option<StepRecord>,
     published_energy_j: f64,
+    /// Step records published (the recorder waits for this many).
+    records: u64,
     missed: u64,
     waits_us: Vec<f64>,
     stop_requested: bool,
@@ -64,6 +66,7 @@ impl PlantNode {
             record.cooling_energy_j = energy.cooling_j;
             record.fan_energy_j = energy.fans_j;
             self.published_energy_j += energy.hvac_j;
+            self.records += 1;
             if let Err(e) = self.bus.put(&Topic::Record, &record) {
                 self.error.get_or_insert(e);
             }
@@ -269,6 +272,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
         last_dropped: Vec::new(),
         pending: None,
         published_energy_j: 0.0,
+        records: 0,
         missed: 0,
         waits_us: Vec::new(),
         stop_requested: false,

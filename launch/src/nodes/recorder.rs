@@ -143,7 +143,8 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
                     }
                 }
             }
-            Incoming::Episode(e) if matches!(e.kind(), Kind::Stop | Kind::Reset) => {
+            // The plant's word that the episode is over, with the number of records it sent.
+            Incoming::Episode(e) if e.kind() == Kind::Stop => {
                 finish = Some((Instant::now(), e.total_steps));
             }
             Incoming::Undecodable { .. } => undecodable += 1,

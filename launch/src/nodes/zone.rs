@@ -106,11 +106,12 @@ pub fn run(swarm: &SwarmFile, zone: u32, endpoint: &str) -> Result<()> {
                     agent.start_episode(e.header.map(|h| h.episode).unwrap_or(0));
                     in_episode = true;
                 }
-                Kind::Stop | Kind::Reset => {
+                Kind::Stop => {
                     tracing::info!(counters = ?agent.counters(), "episode over");
                     return Ok(());
                 }
-                Kind::Unspecified => {}
+                // A stop request is the plant's to act on; its STOP follows.
+                Kind::Reset | Kind::Unspecified => {}
             },
             Incoming::Alive { node, alive } if node == "controller" => {
                 controller_alive = alive;
