@@ -34,6 +34,9 @@ pub struct LaunchArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+    /// The summary.json of a baseline run of the same scenario, to report the saving against.
+    #[arg(long, value_name = "SUMMARY")]
+    pub baseline: Option<PathBuf>,
 }
 
 /// One supervised node.
@@ -327,7 +330,13 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         std::thread::sleep(Duration::from_millis(20));
     };
     progress.finish_and_clear();
-    report(&run_dir, &nodes, completed, args.json)?;
+    report(
+        &run_dir,
+        &nodes,
+        completed,
+        args.json,
+        args.baseline.as_deref(),
+    )?;
     Ok(completed)
 }
 
@@ -353,14 +362,45 @@ fn wait_for_exit(nodes: &mut [Node], timeout: Duration) {
     }
 }
 
-fn report(run_dir: &Path, nodes: &[Node], completed: bool, json: bool) -> Result<()> {
-    let summary_path = run_dir.join("summary.json");
-    let summary: Option<serde_json::Value> = std::fs::read_to_string(&summary_path)
+/// The HVAC electricity of a recorder's summary.json, MJ.
+fn summary_energy_mj(summary: &serde_json::Value) -> Option<f64> {
+    summary["kpis"]["episodes"][0]["energy"]["hvac_mj"].as_f64()
+}
+
+fn read_json(path: &Path) -> Option<serde_json::Value> {
+    std::fs::read_to_string(path)
         .ok()
-        .and_then(|t| serde_json::from_str(&t).ok());
-    let plant: Option<serde_json::Value> = std::fs::read_to_string(run_dir.join("plant.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok());
+        .and_then(|t| serde_json::from_str(&t).ok())
+}
+
+fn report(
+    run_dir: &Path,
+    nodes: &[Node],
+    completed: bool,
+    json: bool,
+    baseline: Option<&Path>,
+) -> Result<()> {
+    let summary = read_json(&run_dir.join("summary.json"));
+    let plant = read_json(&run_dir.join("plant.json"));
+    let baseline_mj = match baseline {
+        Some(path) => Some(
+            read_json(path)
+                .as_ref()
+                .and_then(summary_energy_mj)
+                .with_context(|| {
+                    format!(
+                        "{} is not a recorder summary.json with an energy figure",
+                        path.display()
+                    )
+                })?,
+        ),
+        None => None,
+    };
+    let energy_mj = summary.as_ref().and_then(summary_energy_mj);
+    let saving_pct = match (energy_mj, baseline_mj) {
+        (Some(run), Some(base)) => Some(vavswarm_agents::recorder::saving_pct(run, base)),
+        _ => None,
+    };
     let restarts: serde_json::Map<String, serde_json::Value> = nodes
         .iter()
         .filter(|n| n.restarts > 0)
@@ -369,6 +409,7 @@ fn report(run_dir: &Path, nodes: &[Node], completed: bool, json: bool) -> Result
     let out = serde_json::json!({
         "completed": completed,
         "run_folder": run_dir,
+        "saving_pct": saving_pct,
         "summary": summary,
         "plant": plant,
         "restarts": restarts,
@@ -378,12 +419,58 @@ fn report(run_dir: &Path, nodes: &[Node], completed: bool, json: bool) -> Result
         return Ok(());
     }
     println!("run folder {}", run_dir.display());
-    match &summary {
-        Some(s) => println!("{}", serde_json::to_string_pretty(&s["kpis"])?),
-        None => println!("no summary.json: the recorder did not finish (see logs/recorder.log)"),
+    let Some(summary) = &summary else {
+        println!("no summary.json: the recorder did not finish (see logs/recorder.log)");
+        return Ok(());
+    };
+    let e = &summary["kpis"]["episodes"][0];
+    let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+    println!("steps recorded                      {}", e["steps"]);
+    println!(
+        "HVAC electricity                    {} MJ ({:.2} kWh/m2; heating {:.0}, cooling {:.0}, fans {:.0} MJ)",
+        crate::output::thousands(f(&e["energy"]["hvac_mj"])),
+        f(&e["energy"]["hvac_kwh_per_m2"]),
+        f(&e["energy"]["heating_mj"]),
+        f(&e["energy"]["cooling_mj"]),
+        f(&e["energy"]["fan_mj"])
+    );
+    if let Some(saving) = saving_pct {
+        println!("saving vs the baseline              {saving:.2} %");
     }
+    println!(
+        "temperature violation, 71-74 F      {:.2} % (mean offset {:.2} F)",
+        f(&e["comfort"]["violation_pct"]),
+        f(&e["comfort"]["mean_offset_f"])
+    );
+    println!(
+        "temperature violation, 68-77 F      {:.2} %",
+        f(&e["relaxed"]["violation_pct"])
+    );
+    println!(
+        "humidity violation, 20-80 %         {:.2} %",
+        f(&e["humidity_violation_pct"])
+    );
+    println!(
+        "thermal discomfort                  {:.2} K.h per zone",
+        f(&e["discomfort_kh"])
+    );
+    println!(
+        "comfort-policy flips                {}",
+        e["signal_changes"]
+    );
+    println!(
+        "missed / fallback zone-steps        {} / {}",
+        e["missed_zone_steps"], e["fallback_zone_steps"]
+    );
+    println!(
+        "dropped messages                    {}",
+        summary["dropped_messages"]
+    );
     if !restarts.is_empty() {
-        println!("restarts: {}", serde_json::Value::Object(restarts));
+        println!(
+            "restarts                            {}",
+            serde_json::Value::Object(restarts)
+        );
     }
     println!(
         "{}",

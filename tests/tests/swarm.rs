@@ -332,14 +332,41 @@ fn ctrl_c_stops_every_node_and_keeps_the_records_up_to_the_last_step() {
     let swarm = swarm_file(dir.path(), "interrupted", "", "");
     let child = launch(&swarm, &out).spawn().unwrap();
     wait_for_steps(&out, 100);
-    Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
     let (output, report) = finished(child);
-    assert_eq!(output.status.code(), Some(1), "an interrupted episode is not a success: {report}");
+    assert_eq!(
+        output.status.code(),
+        Some(1),
+        "an interrupted episode is not a success: {report}"
+    );
     assert_eq!(report["completed"], false);
-    assert!(node_pids(&out, "node").is_empty(), "no node outlives the launcher");
+    assert!(
+        node_pids(&out, "node").is_empty(),
+        "no node outlives the launcher"
+    );
     let steps = report["plant"]["steps"].as_u64().unwrap();
     assert!(steps > 100 && steps < STEPS, "stopped part-way: {steps}");
     // The step the stop arrived at was not simulated: every other one has its record.
     assert_eq!(csv_rows(&out), steps - 1);
     assert_eq!(episode(&report)["steps"], steps - 1);
+}
+
+#[test]
+fn a_free_running_plant_completes_without_waiting_for_the_zones() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let swarm = swarm_file(dir.path(), "free", "", "[plant]\nbarrier = false\n");
+    let (output, report) = finished(launch(&swarm, &out).spawn().unwrap());
+    assert!(output.status.success(), "{report}");
+    assert_eq!(report["plant"]["steps"], STEPS);
+    assert_eq!(csv_rows(&out), STEPS);
+    // Actuations land a step or so late, so the energy is near, not equal to, the lock-step one.
+    let alone = plant_alone_mj();
+    assert!(
+        (kpi_energy_mj(&report) - alone).abs() < 0.05 * alone,
+        "{report}"
+    );
 }

@@ -117,3 +117,49 @@ pub fn wait_for_nodes(
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn waiting_for_nodes_names_the_missing_ones() {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let expected: Vec<String> = ["zone-0", "zone-1", "controller"]
+            .map(String::from)
+            .to_vec();
+        tx.send(Incoming::Alive {
+            node: "zone-1".into(),
+            alive: true,
+        })
+        .unwrap();
+        tx.send(Incoming::Alive {
+            node: "stranger".into(),
+            alive: true,
+        })
+        .unwrap();
+        let err = wait_for_nodes(&rx, &expected, Duration::from_millis(50))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("controller, zone-0") && !err.contains("zone-1"),
+            "{err}"
+        );
+        tx.send(Incoming::Alive {
+            node: "zone-1".into(),
+            alive: true,
+        })
+        .unwrap();
+        tx.send(Incoming::Alive {
+            node: "zone-0".into(),
+            alive: true,
+        })
+        .unwrap();
+        tx.send(Incoming::Alive {
+            node: "controller".into(),
+            alive: true,
+        })
+        .unwrap();
+        wait_for_nodes(&rx, &expected, Duration::from_millis(50)).unwrap_or_else(|e| panic!("{e}"));
+    }
+}
