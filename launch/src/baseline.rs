@@ -11,7 +11,7 @@ use serde::Serialize;
 use vavswarm_agents::kpi::{SpreadFigures, ZoneSpread};
 use vavswarm_agents::schedule::BuildingSchedule;
 use vavswarm_plant::energyplus::{
-    self, Controller, Decision, Engine, Observation, RunSummary, Setpoints, ZoneInfo,
+    self, Actuation, Controller, Decision, Engine, Observation, RunSummary, Setpoints, ZoneInfo,
 };
 use vavswarm_plant::scenario::Scenario;
 
@@ -130,15 +130,15 @@ impl Controller for Recorder {
         ));
         match self.control {
             Control::Model => Decision::Hold,
-            Control::Schedule => {
-                let band = self
-                    .schedule
-                    .band(obs.time.is_workday(), obs.time.hour_of_day);
-                let sp = Setpoints::from_fahrenheit(band.heating_f, band.cooling_f);
-                Decision::Act(vec![Some(sp); obs.zones.len()])
-            }
+            Control::Schedule => Decision::Act(schedule_actuation(&self.schedule, obs)),
         }
     }
+}
+
+/// The building schedule for every zone of a step, as set points for the actuators.
+pub fn schedule_actuation(schedule: &BuildingSchedule, obs: &Observation) -> Actuation {
+    let band = schedule.band(obs.time.is_workday(), obs.time.hour_of_day);
+    vec![Some(Setpoints::from_fahrenheit(band.heating_f, band.cooling_f)); obs.zones.len()]
 }
 
 /// A progress bar over simulated days (hidden when `show` is false or stderr is no terminal).

@@ -8,9 +8,10 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use serde::Serialize;
 use vavswarm_agents::schedule::BuildingSchedule;
-use vavswarm_plant::energyplus::{self, Decision, Observation, Setpoints, Simulation};
+use vavswarm_plant::energyplus::{self, Decision, Observation, Simulation};
 use vavswarm_plant::scenario::{MonthDay, RunPeriod, Scenario};
 
+use crate::baseline::schedule_actuation;
 use crate::output::{print_json, write_json};
 
 #[derive(Args)]
@@ -134,16 +135,7 @@ fn plant(end: MonthDay, repeat: u32, out: &std::path::Path, json: bool) -> Resul
     let schedule = BuildingSchedule::default();
     let (actuating, _) = fastest(repeat, || {
         let spec = prepared.run_spec(out.join("actuating"));
-        let controller = move |obs: &Observation| {
-            let band = schedule.band(obs.time.is_workday(), obs.time.hour_of_day);
-            Decision::Act(vec![
-                Some(Setpoints::from_fahrenheit(
-                    band.heating_f,
-                    band.cooling_f
-                ));
-                obs.zones.len()
-            ])
-        };
+        let controller = move |obs: &Observation| Decision::Act(schedule_actuation(&schedule, obs));
         Ok(energyplus::run(&engine, spec, controller)?.0.steps)
     })?;
     eprintln!("  plant, actuating      {actuating:.2} s");
@@ -151,14 +143,7 @@ fn plant(end: MonthDay, repeat: u32, out: &std::path::Path, json: bool) -> Resul
     let (stepped, _) = fastest(repeat, || {
         let mut sim = Simulation::start(&engine, prepared.run_spec(out.join("stepped")))?;
         while let Some(obs) = sim.next_observation() {
-            let band = schedule.band(obs.time.is_workday(), obs.time.hour_of_day);
-            sim.actuate(vec![
-                Some(Setpoints::from_fahrenheit(
-                    band.heating_f,
-                    band.cooling_f
-                ));
-                obs.zones.len()
-            ])?;
+            sim.actuate(schedule_actuation(&schedule, &obs))?;
         }
         Ok(sim.finish()?.steps)
     })?;
@@ -238,16 +223,7 @@ fn swarm(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
 
     let schedule = BuildingSchedule::default();
     let t = Instant::now();
-    let controller = move |obs: &Observation| {
-        let band = schedule.band(obs.time.is_workday(), obs.time.hour_of_day);
-        Decision::Act(vec![
-            Some(Setpoints::from_fahrenheit(
-                band.heating_f,
-                band.cooling_f
-            ));
-            obs.zones.len()
-        ])
-    };
+    let controller = move |obs: &Observation| Decision::Act(schedule_actuation(&schedule, obs));
     let (alone, _) = energyplus::run(&engine, prepared.run_spec(out.join("alone")), controller)?;
     let plant_alone = t.elapsed().as_secs_f64();
     eprintln!("  plant alone   {plant_alone:.2} s");

@@ -3,17 +3,17 @@
 //! command per zone. A step whose zone states do not all arrive in time is decided with the
 //! last known state of the missing zones.
 
-use std::sync::mpsc::{RecvTimeoutError, channel};
+use std::sync::mpsc::RecvTimeoutError;
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use vavswarm_agents::controller::{
     Controller, ScheduleController, StepCollector, StepInputs, commands,
 };
 use vavswarm_proto::Topic;
 use vavswarm_proto::v1::episode_control::Kind;
 
-use crate::bus::{Bus, Incoming};
+use crate::bus::Incoming;
 use crate::swarm::SwarmFile;
 
 const IDLE_EXIT: Duration = Duration::from_secs(600);
@@ -26,13 +26,8 @@ fn controller_of(kind: &str) -> Result<Box<dyn Controller>> {
 }
 
 pub fn run(swarm: &SwarmFile, endpoint: &str) -> Result<()> {
-    let run_id = swarm
-        .run_id
-        .clone()
-        .context("the swarm file has no run id")?;
     let mut controller = controller_of(&swarm.controller.kind)?;
-    let (tx, events) = channel();
-    let mut bus = Bus::connect(endpoint, &run_id)?;
+    let (run_id, mut bus, tx, events) = super::join(swarm, endpoint)?;
     bus.subscribe(&bus.keys.key(&Topic::Site), tx.clone())?;
     bus.subscribe(&bus.keys.all_zones("state"), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx)?;

@@ -8,15 +8,15 @@ pub mod zone;
 
 use std::collections::BTreeSet;
 use std::path::PathBuf;
-use std::sync::mpsc::{Receiver, RecvTimeoutError};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
 use std::time::{Duration, Instant};
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use vavswarm_plant::energyplus::SimTime as PlantTime;
 use vavswarm_proto::v1::{Header, SimTime};
 
-use crate::bus::Incoming;
+use crate::bus::{Bus, Incoming};
 use crate::swarm::SwarmFile;
 
 /// Weekday working hours of the paper's KPIs: 08:00 to 17:00.
@@ -46,8 +46,28 @@ pub struct NodeArgs {
     pub zone: Option<u32>,
 }
 
+/// Ends this process if the one that started it goes away (a launcher killed with SIGKILL
+/// cannot stop its nodes itself, and a plant left alone would step on for a year).
+#[cfg(unix)]
+fn exit_with_parent() {
+    let parent = std::os::unix::process::parent_id();
+    std::thread::spawn(move || {
+        loop {
+            std::thread::sleep(Duration::from_millis(500));
+            if std::os::unix::process::parent_id() != parent {
+                // No logging: the output went to the launcher, and that pipe is broken now.
+                std::process::exit(3);
+            }
+        }
+    });
+}
+
+#[cfg(not(unix))]
+fn exit_with_parent() {}
+
 /// Runs one node until its episode ends.
 pub fn run(args: NodeArgs) -> Result<()> {
+    exit_with_parent();
     let swarm = SwarmFile::load(&args.swarm)?;
     let run_dir = args.swarm.parent().map(PathBuf::from).unwrap_or_default();
     match args.kind {
@@ -61,6 +81,21 @@ pub fn run(args: NodeArgs) -> Result<()> {
         NodeKind::Controller => controller::run(&swarm, &args.endpoint),
         NodeKind::Recorder => recorder::run(&swarm, &run_dir, &args.endpoint),
     }
+}
+
+/// Joins the swarm's bus: the run id, the connection, and the channel its subscriptions
+/// deliver to (sender and the node's receiving end).
+pub fn join(
+    swarm: &SwarmFile,
+    endpoint: &str,
+) -> Result<(String, Bus, Sender<Incoming>, Receiver<Incoming>)> {
+    let run_id = swarm
+        .run_id
+        .clone()
+        .context("the swarm file has no run id")?;
+    let (tx, events) = std::sync::mpsc::channel();
+    let bus = Bus::connect(endpoint, &run_id)?;
+    Ok((run_id, bus, tx, events))
 }
 
 /// Whether a step starts in the paper's working hours.

@@ -4,10 +4,10 @@
 //! and records that it did —, applies them, and publishes the record of the step before.
 
 use std::path::Path;
-use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
+use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::time::Instant;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use vavswarm_plant::energyplus::{
     self, Controller, Decision, Engine, Observation, Setpoints, ZoneInfo,
 };
@@ -227,12 +227,7 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 
 /// Runs the plant node until the episode ends; writes `plant.json` into `run_dir`.
 pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
-    let run_id = swarm
-        .run_id
-        .clone()
-        .context("the swarm file has no run id")?;
-    let (tx, events) = channel();
-    let mut bus = Bus::connect(endpoint, &run_id)?;
+    let (run_id, mut bus, tx, events) = super::join(swarm, endpoint)?;
     bus.subscribe(&bus.keys.all_zones("actuation"), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx.clone())?;
     bus.watch_alive(tx)?;

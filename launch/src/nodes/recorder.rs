@@ -4,7 +4,7 @@
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
-use std::sync::mpsc::{RecvTimeoutError, channel};
+use std::sync::mpsc::RecvTimeoutError;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
@@ -14,7 +14,7 @@ use vavswarm_proto::Topic;
 use vavswarm_proto::v1::StepRecord;
 use vavswarm_proto::v1::episode_control::Kind;
 
-use crate::bus::{Bus, Incoming};
+use crate::bus::Incoming;
 use crate::output::write_json;
 use crate::swarm::SwarmFile;
 
@@ -74,12 +74,7 @@ fn kpi_config(swarm: &SwarmFile) -> KpiConfig {
 }
 
 pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
-    let run_id = swarm
-        .run_id
-        .clone()
-        .context("the swarm file has no run id")?;
-    let (tx, events) = channel();
-    let mut bus = Bus::connect(endpoint, &run_id)?;
+    let (run_id, mut bus, tx, events) = super::join(swarm, endpoint)?;
     bus.subscribe(&bus.keys.key(&Topic::Record), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx)?;
     bus.declare_alive("recorder")?;

@@ -3,28 +3,23 @@
 //! the safe band, the fall-back schedule — is `vavswarm_agents::zone::ZoneAgent`; this loop
 //! only moves messages and keeps the deadline.
 
-use std::sync::mpsc::{RecvTimeoutError, channel};
+use std::sync::mpsc::RecvTimeoutError;
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use vavswarm_agents::schedule::BuildingSchedule;
 use vavswarm_agents::zone::{ZoneAgent, ZoneAgentConfig};
 use vavswarm_proto::Topic;
 use vavswarm_proto::v1::episode_control::Kind;
 
-use crate::bus::{Bus, Incoming};
+use crate::bus::Incoming;
 use crate::swarm::SwarmFile;
 
 /// How long the agent stays up without hearing anything before it decides the run is over.
 const IDLE_EXIT: Duration = Duration::from_secs(600);
 
 pub fn run(swarm: &SwarmFile, zone: u32, endpoint: &str) -> Result<()> {
-    let run_id = swarm
-        .run_id
-        .clone()
-        .context("the swarm file has no run id")?;
-    let (tx, events) = channel();
-    let mut bus = Bus::connect(endpoint, &run_id)?;
+    let (run_id, mut bus, tx, events) = super::join(swarm, endpoint)?;
     bus.subscribe(&bus.keys.key(&Topic::ZoneSensors(zone)), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::ZoneCommand(zone)), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx.clone())?;
