@@ -370,3 +370,23 @@ fn a_free_running_plant_completes_without_waiting_for_the_zones() {
         "{report}"
     );
 }
+
+#[test]
+fn nodes_do_not_outlive_a_launcher_killed_outright() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let swarm = swarm_file(dir.path(), "orphans", "", "");
+    let mut child = launch(&swarm, &out).spawn().unwrap();
+    wait_for_steps(&out, 50);
+    child.kill().unwrap(); // SIGKILL: the launcher can clean nothing up itself
+    let _ = child.wait();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !node_pids(&out, "node").is_empty() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    assert!(
+        node_pids(&out, "node").is_empty(),
+        "nodes left running: {:?}",
+        node_pids(&out, "node")
+    );
+}
