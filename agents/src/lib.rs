@@ -8,9 +8,12 @@
 //! - [`controller`]: the controller API, the schedule controller, the step collector.
 //! - [`kpi`]: figures computed from zone temperatures and energy, step by step.
 //! - [`recorder`]: the KPIs of a run from the step records that crossed the bus.
+//! - [`dqn`]: the paper's deep Q-network (candle): reward, state, joint action, replay, learner,
+//!   checkpoints, and `DqnController` (not yet wired into a swarm node).
 
 pub mod band;
 pub mod controller;
+pub mod dqn;
 pub mod intake;
 pub mod kpi;
 pub mod recorder;

@@ -1,0 +1,434 @@
+//! [`DqnController`]: the learner as a [`Controller`]. Each [`Controller::decide`]:
+//!
+//! 1. builds the state of this step ([`State::from_observation`]);
+//! 2. when training, stores the previous step's transition (s, a, r, s') with the reward of
+//!    this step's inputs: the zone temperatures and humidities the action led to, this step's
+//!    working-hours flag, `site.hvac_energy_j` (the energy of the step just simulated, i.e.
+//!    the one the previous action ran) and L_S = the policies switched by the previous action
+//!    against the policies of the state it was taken in;
+//! 3. picks the joint action ε-greedy from the current network at once (a forward pass);
+//! 4. when training, runs `gradient_steps_per_step` gradient steps ([`DqnController::learn`]).
+//!
+//! Learning is synchronous in this first version, after the action is chosen, so the
+//! action never depends on the gradient step of its own control step; `learn` is the seam
+//! where it moves to its own thread later (the action path then reads a weight snapshot).
+//!
+//! A step that cannot be used (wrong zone count, a NaN reading) repeats the last decision
+//! (all zones ON if there is none), stores nothing and breaks the transition chain.
+
+use serde::{Deserialize, Serialize};
+use vavswarm_proto::v1::ComfortPolicy;
+
+use super::learner::{Learner, LearnerConfig};
+use super::replay::Transition;
+use super::reward::{RewardConfig, RewardInputs, RewardTerms, reward_terms};
+use super::state::State;
+use super::{DqnError, Result, action};
+use crate::band::c_to_f;
+use crate::controller::{Controller, StepInputs, ZoneDecision};
+
+/// Zones of the paper's office.
+pub const DEFAULT_ZONES: usize = 6;
+/// Gradient steps per control step.
+pub const DEFAULT_GRADIENT_STEPS_PER_STEP: u32 = 1;
+
+/// The DQN controller's configuration (a section of the swarm file).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DqnConfig {
+    /// Zones controlled.
+    pub zones: usize,
+    /// Learn online (ε-greedy, store, train) or act greedily and frozen.
+    pub training: bool,
+    /// Gradient steps per control step.
+    pub gradient_steps_per_step: u32,
+    /// The reward.
+    pub reward: RewardConfig,
+    /// The learner.
+    pub learner: LearnerConfig,
+}
+
+impl Default for DqnConfig {
+    fn default() -> Self {
+        DqnConfig {
+            zones: DEFAULT_ZONES,
+            training: true,
+            gradient_steps_per_step: DEFAULT_GRADIENT_STEPS_PER_STEP,
+            reward: RewardConfig::default(),
+            learner: LearnerConfig::default(),
+        }
+    }
+}
+
+/// Counters and last values, for logs and the recorder.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct DqnStats {
+    /// Steps decided.
+    pub steps: u64,
+    /// Transitions stored.
+    pub transitions: u64,
+    /// Steps that could not be used.
+    pub bad_steps: u64,
+    /// Gradient steps or stores that failed.
+    pub learn_errors: u64,
+    /// The last TD loss.
+    pub last_loss: Option<f32>,
+    /// The last reward's terms.
+    pub last_terms: Option<RewardTerms>,
+    /// The last joint action.
+    pub last_action: Option<usize>,
+}
+
+/// The DQN as a controller.
+pub struct DqnController {
+    config: DqnConfig,
+    learner: Learner,
+    /// The state and action of the previous step, waiting for their next state.
+    pending: Option<(State, usize)>,
+    last_decision: Option<Vec<ZoneDecision>>,
+    stats: DqnStats,
+}
+
+impl DqnController {
+    /// A fresh controller.
+    pub fn new(config: DqnConfig) -> Result<Self> {
+        let learner = Learner::new(config.learner.clone(), config.zones)?;
+        Self::with_learner(config, learner)
+    }
+
+    /// A controller around a learner (e.g. one loaded from a checkpoint for evaluation);
+    /// the learner's own configuration is kept.
+    pub fn with_learner(config: DqnConfig, learner: Learner) -> Result<Self> {
+        config.reward.validate().map_err(DqnError::Config)?;
+        if learner.zones() != config.zones {
+            return Err(DqnError::Config(format!(
+                "learner has {} zones, config {}",
+                learner.zones(),
+                config.zones
+            )));
+        }
+        Ok(DqnController {
+            config,
+            learner,
+            pending: None,
+            last_decision: None,
+            stats: DqnStats::default(),
+        })
+    }
+
+    /// Its configuration.
+    pub fn config(&self) -> &DqnConfig {
+        &self.config
+    }
+
+    /// Its learner (to checkpoint it).
+    pub fn learner(&self) -> &Learner {
+        &self.learner
+    }
+
+    /// Counters and last values.
+    pub fn stats(&self) -> DqnStats {
+        self.stats
+    }
+
+    /// Switches online learning on or off (off: greedy, nothing stored or learned).
+    pub fn set_training(&mut self, training: bool) {
+        self.config.training = training;
+        self.pending = None;
+    }
+
+    /// Runs this control step's learning: `gradient_steps_per_step` gradient steps. The seam
+    /// for moving learning to another thread.
+    pub fn learn(&mut self) {
+        for _ in 0..self.config.gradient_steps_per_step {
+            match self.learner.train_step() {
+                Ok(Some(loss)) => self.stats.last_loss = Some(loss),
+                Ok(None) => break,
+                Err(_) => {
+                    self.stats.learn_errors += 1;
+                    break;
+                }
+            }
+        }
+    }
+
+    /// The reward of the transition from `pending` to this step's inputs.
+    fn reward(&self, previous: &State, action: usize, inputs: &StepInputs) -> Result<RewardTerms> {
+        let temperatures_f: Vec<f64> = inputs
+            .zones
+            .iter()
+            .map(|z| c_to_f(z.temperature_c))
+            .collect();
+        let humidities_pct: Vec<f64> = inputs.zones.iter().map(|z| z.rh_pct).collect();
+        let readings_finite =
+            humidities_pct.iter().all(|h| h.is_finite()) && inputs.site.hvac_energy_j.is_finite();
+        if !readings_finite {
+            return Err(DqnError::Input(
+                "a humidity or the energy is not finite".into(),
+            ));
+        }
+        let policies = action::decode(action, self.config.zones)?;
+        Ok(reward_terms(
+            &self.config.reward,
+            &RewardInputs {
+                working_hours: inputs.site.working_hours,
+                temperatures_f: &temperatures_f,
+                humidities_pct: &humidities_pct,
+                energy_j: inputs.site.hvac_energy_j,
+                previous_policies: &previous.policies(),
+                policies: &policies,
+            },
+        ))
+    }
+
+    fn try_decide(&mut self, inputs: &StepInputs) -> Result<Vec<ZoneDecision>> {
+        if inputs.zones.len() != self.config.zones {
+            return Err(DqnError::Input(format!(
+                "{} zone states for {} zones",
+                inputs.zones.len(),
+                self.config.zones
+            )));
+        }
+        let state = State::from_observation(inputs.site, inputs.zones)?;
+        let training = self.config.training;
+        if training && let Some((previous, action)) = self.pending.take() {
+            let terms = self.reward(&previous, action, inputs)?;
+            let transition = Transition {
+                state: previous.values,
+                action,
+                reward: terms.reward() as f32,
+                next_state: state.values.clone(),
+                terminal: false,
+                truncated: false,
+            };
+            match self.learner.observe(&transition) {
+                Ok(()) => self.stats.transitions += 1,
+                Err(_) => self.stats.learn_errors += 1,
+            }
+            self.stats.last_terms = Some(terms);
+        }
+        let action = self.learner.act(&state.values, training)?;
+        self.stats.last_action = Some(action);
+        let decisions = action::decode(action, self.config.zones)?
+            .into_iter()
+            .map(|on| ZoneDecision::Policy(action::to_policy(on)))
+            .collect();
+        if training {
+            self.pending = Some((state, action));
+        }
+        Ok(decisions)
+    }
+}
+
+impl Controller for DqnController {
+    fn name(&self) -> &str {
+        "dqn"
+    }
+
+    fn start_episode(&mut self, _episode: u32) {
+        // The last action of a run has no next state: dropped. The last stored transition
+        // ends the run: a truncation, still bootstrapped.
+        self.pending = None;
+        self.learner.replay_mut().mark_last_truncated();
+    }
+
+    fn decide(&mut self, inputs: &StepInputs) -> Vec<ZoneDecision> {
+        self.stats.steps += 1;
+        match self.try_decide(inputs) {
+            Ok(decisions) => {
+                if self.config.training {
+                    self.learn();
+                }
+                self.last_decision = Some(decisions.clone());
+                decisions
+            }
+            Err(_) => {
+                self.stats.bad_steps += 1;
+                self.pending = None;
+                match &self.last_decision {
+                    Some(last) if last.len() == inputs.zones.len() => last.clone(),
+                    _ => vec![ZoneDecision::Policy(ComfortPolicy::On); inputs.zones.len()],
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::band::f_to_c;
+    use vavswarm_proto::v1::{SiteObservation, ZoneState};
+
+    fn zones_at(t_f: f64, decisions: &[ZoneDecision]) -> Vec<ZoneState> {
+        decisions
+            .iter()
+            .enumerate()
+            .map(|(i, d)| ZoneState {
+                zone: i as u32,
+                temperature_c: f_to_c(t_f),
+                rh_pct: 50.0,
+                policy: match d {
+                    ZoneDecision::Policy(p) => (*p).into(),
+                    ZoneDecision::Setpoints(_) => ComfortPolicy::Unspecified.into(),
+                },
+                ..ZoneState::default()
+            })
+            .collect()
+    }
+
+    fn ons(decisions: &[ZoneDecision]) -> usize {
+        decisions
+            .iter()
+            .filter(|d| **d == ZoneDecision::Policy(ComfortPolicy::On))
+            .count()
+    }
+
+    /// A toy plant: every zone stays at 72 °F (in band), nobody is at work, and each zone
+    /// ON costs a fifth of the reference step energy. OFF everywhere is then best, and the
+    /// controller must learn to prefer joint action 0.
+    #[test]
+    fn learns_to_switch_off_when_in_band_and_nobody_at_work() {
+        let config = DqnConfig {
+            learner: LearnerConfig {
+                hidden: vec![64, 64],
+                // Explore all 64 actions first, then mostly exploit.
+                epsilon_start: 1.0,
+                epsilon_end: 0.05,
+                epsilon_decay_steps: 1000,
+                seed: 7,
+                ..LearnerConfig::default()
+            },
+            ..DqnConfig::default()
+        };
+        let reference = config.reward.energy_reference_j;
+        let mut c = DqnController::new(config).unwrap();
+        c.start_episode(0);
+        let mut decisions = vec![ZoneDecision::Policy(ComfortPolicy::On); 6];
+        for _ in 0..2000 {
+            let site = SiteObservation {
+                outdoor_drybulb_c: f_to_c(50.0),
+                working_hours: false,
+                hvac_energy_j: 0.2 * reference * ons(&decisions) as f64,
+                zone_count: 6,
+                ..SiteObservation::default()
+            };
+            let zones = zones_at(72.0, &decisions);
+            decisions = c.decide(&StepInputs {
+                site: &site,
+                zones: &zones,
+            });
+        }
+        let stats = c.stats();
+        assert_eq!(stats.transitions, 1999);
+        assert_eq!(stats.bad_steps + stats.learn_errors, 0);
+        assert!(c.learner().updates() > 1500);
+        let off = vec![ZoneDecision::Policy(ComfortPolicy::Off); 6];
+        let site = SiteObservation {
+            outdoor_drybulb_c: f_to_c(50.0),
+            ..SiteObservation::default()
+        };
+        let state = State::from_observation(&site, &zones_at(72.0, &off)).unwrap();
+        assert_eq!(c.learner().greedy(&state.values).unwrap(), 0);
+        // Frozen and greedy: every zone OFF, nothing stored.
+        c.set_training(false);
+        let zones = zones_at(72.0, &off);
+        let d = c.decide(&StepInputs {
+            site: &site,
+            zones: &zones,
+        });
+        assert_eq!(d, off);
+        assert_eq!(c.stats().transitions, 1999);
+    }
+
+    #[test]
+    fn reward_of_the_stored_transition() {
+        let config = DqnConfig {
+            learner: LearnerConfig {
+                epsilon_start: 0.0,
+                epsilon_end: 0.0,
+                ..LearnerConfig::default()
+            },
+            ..DqnConfig::default()
+        };
+        let mut c = DqnController::new(config).unwrap();
+        let site = SiteObservation {
+            working_hours: true,
+            ..SiteObservation::default()
+        };
+        let first_zones = zones_at(72.0, &[ZoneDecision::Policy(ComfortPolicy::Off); 6]);
+        let first = c.decide(&StepInputs {
+            site: &site,
+            zones: &first_zones,
+        });
+        let switched = ons(&first) as f64;
+        // Next step: zone 0 at 70 °F (1 below: 5), zone 1 at 90 % RH (10), 2 × reference (10).
+        let mut zones = zones_at(72.0, &first);
+        zones[0].temperature_c = f_to_c(70.0);
+        zones[1].rh_pct = 90.0;
+        let site = SiteObservation {
+            working_hours: true,
+            hvac_energy_j: 2.0 * c.config().reward.energy_reference_j,
+            ..SiteObservation::default()
+        };
+        c.decide(&StepInputs {
+            site: &site,
+            zones: &zones,
+        });
+        let t = c.learner().replay().recent(0).unwrap();
+        let first_on: Vec<bool> = first
+            .iter()
+            .map(|d| *d == ZoneDecision::Policy(ComfortPolicy::On))
+            .collect();
+        assert_eq!(t.action, action::encode(&first_on).unwrap());
+        let want = -(5.0 + 10.0 + 10.0 + switched);
+        assert!(
+            (f64::from(t.reward) - want).abs() < 1e-3,
+            "{} vs {want}",
+            t.reward
+        );
+        c.start_episode(1);
+        assert!(c.learner().replay().recent(0).unwrap().truncated);
+    }
+
+    #[test]
+    fn bad_steps_fall_back_without_panicking() {
+        let mut c = DqnController::new(DqnConfig::default()).unwrap();
+        let site = SiteObservation::default();
+        // Wrong zone count, never decided: all ON.
+        let zones = zones_at(72.0, &[ZoneDecision::Policy(ComfortPolicy::Off); 3]);
+        let d = c.decide(&StepInputs {
+            site: &site,
+            zones: &zones,
+        });
+        assert_eq!(d, vec![ZoneDecision::Policy(ComfortPolicy::On); 3]);
+        // A good step, then a NaN temperature: the last decision again.
+        let zones = zones_at(72.0, &[ZoneDecision::Policy(ComfortPolicy::Off); 6]);
+        let good = c.decide(&StepInputs {
+            site: &site,
+            zones: &zones,
+        });
+        let mut nan = zones.clone();
+        nan[2].temperature_c = f64::NAN;
+        assert_eq!(
+            c.decide(&StepInputs {
+                site: &site,
+                zones: &nan
+            }),
+            good
+        );
+        assert_eq!(c.stats().bad_steps, 2);
+        assert_eq!(c.stats().transitions, 0);
+        assert!(
+            DqnController::with_learner(
+                DqnConfig::default(),
+                Learner::new(LearnerConfig::default(), 3).unwrap()
+            )
+            .is_err()
+        );
+        let parsed: DqnConfig =
+            serde_json::from_str(r#"{"training": false, "reward": {"eta_s": 2.0}}"#).unwrap();
+        assert!(!parsed.training && parsed.reward.eta_s == 2.0);
+        assert!(serde_json::from_str::<DqnConfig>(r#"{"zone": 6}"#).is_err());
+    }
+}

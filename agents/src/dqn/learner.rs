@@ -1,0 +1,725 @@
+//! The DQN learner: ε-greedy action selection from the online network, the replay buffer,
+//! one gradient step of the TD loss at a time, Adam, and the target network copied every N
+//! updates. Defaults are the paper's hyper-parameter table except where said.
+//!
+//! The TD loss is the paper's squared error (MSE over the batch, no Huber):
+//! L = ([r + γ·max_a' Q_target(s', a')] − Q(s, a))². Truncated transitions (run boundaries)
+//! bootstrap; only terminal ones (never in HVAC control) drop the γ term.
+//!
+//! Reproducible: one seed gives the initial weights, the exploration and the replay sampling,
+//! each from its own ChaCha8 stream, so a learner with the same seed fed the same transitions
+//! does the same thing (on the same number of compute threads).
+
+use candle_core::{D, Device, Tensor, Var};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::network::QNetwork;
+use super::replay::{Batch, ReplayBuffer, Transition};
+use super::{DqnError, Result, action, state};
+
+/// Hidden layer widths (the paper: 128 neurons each; its table says 3 layers, counting the output).
+pub const DEFAULT_HIDDEN: [usize; 2] = [128, 128];
+/// Adam learning rate.
+pub const DEFAULT_LR: f64 = 1e-3;
+/// γ, discount factor.
+pub const DEFAULT_GAMMA: f64 = 0.9;
+/// ε of ε-greedy exploration (at the start and, without decay, throughout).
+pub const DEFAULT_EPSILON: f64 = 0.1;
+/// Transitions in the buffer before the first gradient step (the paper's "minimal size").
+pub const DEFAULT_LEARNING_STARTS: usize = 200;
+/// Transitions per gradient step.
+pub const DEFAULT_BATCH_SIZE: usize = 128;
+/// Gradient steps between copies of the online network into the target network (the
+/// paper's text says every 200 iterations; its table says 20).
+pub const DEFAULT_TARGET_UPDATE_EVERY: u64 = 200;
+/// Adam β1.
+pub const DEFAULT_BETA1: f64 = 0.9;
+/// Adam β2.
+pub const DEFAULT_BETA2: f64 = 0.999;
+/// Adam ε (in the denominator).
+pub const DEFAULT_ADAM_EPS: f64 = 1e-8;
+
+/// The learner's hyper-parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LearnerConfig {
+    /// Hidden layer widths.
+    pub hidden: Vec<usize>,
+    /// Replay buffer capacity, transitions.
+    pub replay_capacity: usize,
+    /// Transitions stored before learning starts.
+    pub learning_starts: usize,
+    /// Batch size.
+    pub batch_size: usize,
+    /// Adam learning rate.
+    pub lr: f64,
+    /// Adam β1.
+    pub beta1: f64,
+    /// Adam β2.
+    pub beta2: f64,
+    /// Adam ε.
+    pub adam_eps: f64,
+    /// γ.
+    pub gamma: f64,
+    /// ε at the first action.
+    pub epsilon_start: f64,
+    /// ε after the decay.
+    pub epsilon_end: f64,
+    /// Exploring actions over which ε goes linearly from start to end (0: ε = start always).
+    pub epsilon_decay_steps: u64,
+    /// Gradient steps between target network copies.
+    pub target_update_every: u64,
+    /// The seed of everything random.
+    pub seed: u64,
+}
+
+impl Default for LearnerConfig {
+    fn default() -> Self {
+        LearnerConfig {
+            hidden: DEFAULT_HIDDEN.to_vec(),
+            replay_capacity: super::replay::DEFAULT_CAPACITY,
+            learning_starts: DEFAULT_LEARNING_STARTS,
+            batch_size: DEFAULT_BATCH_SIZE,
+            lr: DEFAULT_LR,
+            beta1: DEFAULT_BETA1,
+            beta2: DEFAULT_BETA2,
+            adam_eps: DEFAULT_ADAM_EPS,
+            gamma: DEFAULT_GAMMA,
+            epsilon_start: DEFAULT_EPSILON,
+            epsilon_end: DEFAULT_EPSILON,
+            epsilon_decay_steps: 0,
+            target_update_every: DEFAULT_TARGET_UPDATE_EVERY,
+            seed: 0,
+        }
+    }
+}
+
+impl LearnerConfig {
+    /// Checks the values.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: &str| Err(DqnError::Config(m.to_string()));
+        if self.hidden.contains(&0) {
+            return bad("hidden widths must be > 0");
+        }
+        if self.replay_capacity == 0 || self.batch_size == 0 || self.target_update_every == 0 {
+            return bad("replay_capacity, batch_size and target_update_every must be > 0");
+        }
+        if !(self.lr.is_finite() && self.lr > 0.0) {
+            return bad("lr must be > 0");
+        }
+        if !(0.0..=1.0).contains(&self.gamma) {
+            return bad("gamma must be in [0, 1]");
+        }
+        let unit = 0.0..=1.0;
+        if !(unit.contains(&self.epsilon_start) && unit.contains(&self.epsilon_end)) {
+            return bad("epsilon must be in [0, 1]");
+        }
+        if !(unit.contains(&self.beta1) && unit.contains(&self.beta2) && self.adam_eps > 0.0) {
+            return bad("Adam betas must be in [0, 1] and its eps > 0");
+        }
+        Ok(())
+    }
+}
+
+/// The TD target r + γ·(1 − terminal)·max_a' Q_target(s', a'), `batch`, from the target
+/// network's Q-values of the next states, `batch × actions`.
+pub fn td_target(
+    rewards: &Tensor,
+    not_terminal: &Tensor,
+    q_next: &Tensor,
+    gamma: f64,
+) -> Result<Tensor> {
+    let max_q_next = q_next.max(D::Minus1)?; //              max_a' Q_target(s', a')
+    let bootstrap = (max_q_next * not_terminal)?.affine(gamma, 0.0)?; // γ·max_a' Q_target(s', a')
+    Ok((rewards + bootstrap)?) //                            r + γ·max_a' Q_target(s', a')
+}
+
+/// Adam (Kingma & Ba), written out so its moments can be checkpointed.
+struct Adam {
+    vars: Vec<Var>,
+    m: Vec<Var>,
+    v: Vec<Var>,
+    step: u64,
+}
+
+impl Adam {
+    fn new(vars: Vec<Var>) -> Result<Self> {
+        let zeros =
+            |var: &Var| -> Result<Var> { Ok(Var::zeros(var.shape(), var.dtype(), var.device())?) };
+        let m = vars.iter().map(zeros).collect::<Result<Vec<_>>>()?;
+        let v = vars.iter().map(zeros).collect::<Result<Vec<_>>>()?;
+        Ok(Adam {
+            vars,
+            m,
+            v,
+            step: 0,
+        })
+    }
+
+    fn step(&mut self, grads: &candle_core::backprop::GradStore, c: &LearnerConfig) -> Result<()> {
+        self.step += 1;
+        let t = self.step as i32;
+        let lr_t = c.lr * (1.0 - c.beta2.powi(t)).sqrt() / (1.0 - c.beta1.powi(t));
+        for ((var, m), v) in self.vars.iter().zip(&self.m).zip(&self.v) {
+            let Some(g) = grads.get(var.as_tensor()) else {
+                continue;
+            };
+            let m_new = ((m.as_tensor() * c.beta1)? + (g * (1.0 - c.beta1))?)?;
+            let v_new = ((v.as_tensor() * c.beta2)? + (g.sqr()? * (1.0 - c.beta2))?)?;
+            let update = (&m_new / (v_new.sqrt()? + c.adam_eps)?)?;
+            var.set(&(var.as_tensor() - (update * lr_t)?)?)?;
+            m.set(&m_new)?;
+            v.set(&v_new)?;
+        }
+        Ok(())
+    }
+}
+
+/// The learner.
+pub struct Learner {
+    config: LearnerConfig,
+    zones: usize,
+    online: QNetwork,
+    target: QNetwork,
+    adam: Adam,
+    replay: ReplayBuffer,
+    explore_rng: ChaCha8Rng,
+    replay_rng: ChaCha8Rng,
+    /// Gradient steps done.
+    updates: u64,
+    /// Exploring actions chosen (drives the ε decay).
+    explore_steps: u64,
+}
+
+impl Learner {
+    /// A fresh learner for `zones` zones.
+    pub fn new(config: LearnerConfig, zones: usize) -> Result<Self> {
+        let actions = action::action_count(zones)?;
+        Self::build(config, zones, state::state_dim(zones), actions)
+    }
+
+    /// A learner for a state of `state_dim` values and `actions` actions (a problem other
+    /// than the building, e.g. in tests); its [`Learner::zones`] is 0.
+    pub fn with_sizes(config: LearnerConfig, state_dim: usize, actions: usize) -> Result<Self> {
+        Self::build(config, 0, state_dim, actions)
+    }
+
+    fn build(
+        config: LearnerConfig,
+        zones: usize,
+        state_dim: usize,
+        actions: usize,
+    ) -> Result<Self> {
+        config.validate()?;
+        if state_dim == 0 || actions == 0 {
+            return Err(DqnError::Config(
+                "state size and action count must be > 0".into(),
+            ));
+        }
+        let sizes = Self::sizes_of(&config, state_dim, actions);
+        let stream = |n: u64| {
+            let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+            rng.set_stream(n);
+            rng
+        };
+        let mut init_rng = stream(0);
+        let online = QNetwork::new(&sizes, &mut init_rng)?;
+        let target = QNetwork::new(&sizes, &mut init_rng)?;
+        target.copy_from(&online)?;
+        let adam = Adam::new(online.vars())?;
+        let replay = ReplayBuffer::new(config.replay_capacity, state_dim)?;
+        Ok(Learner {
+            explore_rng: stream(1),
+            replay_rng: stream(2),
+            config,
+            zones,
+            online,
+            target,
+            adam,
+            replay,
+            updates: 0,
+            explore_steps: 0,
+        })
+    }
+
+    fn sizes_of(config: &LearnerConfig, state_dim: usize, actions: usize) -> Vec<usize> {
+        let mut sizes = vec![state_dim];
+        sizes.extend(&config.hidden);
+        sizes.push(actions);
+        sizes
+    }
+
+    /// Its configuration.
+    pub fn config(&self) -> &LearnerConfig {
+        &self.config
+    }
+
+    /// Zones it controls (0 for a learner made with [`Learner::with_sizes`]).
+    pub fn zones(&self) -> usize {
+        self.zones
+    }
+
+    /// The online network.
+    pub fn online(&self) -> &QNetwork {
+        &self.online
+    }
+
+    /// The target network.
+    pub fn target(&self) -> &QNetwork {
+        &self.target
+    }
+
+    /// The replay buffer.
+    pub fn replay(&self) -> &ReplayBuffer {
+        &self.replay
+    }
+
+    /// The replay buffer, mutable.
+    pub fn replay_mut(&mut self) -> &mut ReplayBuffer {
+        &mut self.replay
+    }
+
+    /// Gradient steps done.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    /// Exploring actions chosen so far.
+    pub fn explore_steps(&self) -> u64 {
+        self.explore_steps
+    }
+
+    /// The current ε.
+    pub fn epsilon(&self) -> f64 {
+        let c = &self.config;
+        if c.epsilon_decay_steps == 0 {
+            return c.epsilon_start;
+        }
+        let done = (self.explore_steps as f64 / c.epsilon_decay_steps as f64).min(1.0);
+        c.epsilon_start + (c.epsilon_end - c.epsilon_start) * done
+    }
+
+    /// Q-values of `state` from the online network.
+    pub fn q_values(&self, state: &[f32]) -> Result<Vec<f32>> {
+        self.online.q_values(state)
+    }
+
+    /// The greedy action: the first action of highest Q-value.
+    pub fn greedy(&self, state: &[f32]) -> Result<usize> {
+        let q = self.q_values(state)?;
+        if q.iter().any(|v| !v.is_finite()) {
+            return Err(DqnError::Input("network gave a non-finite Q-value".into()));
+        }
+        Ok(q.iter()
+            .enumerate()
+            .fold((0, f32::NEG_INFINITY), |best, (i, v)| {
+                if *v > best.1 { (i, *v) } else { best }
+            })
+            .0)
+    }
+
+    /// An action for `state`: ε-greedy when `explore`, greedy otherwise. Never waits for
+    /// learning: one forward pass of the current online network (or none, when exploring).
+    pub fn act(&mut self, state: &[f32], explore: bool) -> Result<usize> {
+        if !explore {
+            return self.greedy(state);
+        }
+        let epsilon = self.epsilon();
+        self.explore_steps += 1;
+        if self.explore_rng.random::<f64>() < epsilon {
+            let actions = *self.online.sizes().last().unwrap_or(&1);
+            Ok(self.explore_rng.random_range(0..actions))
+        } else {
+            self.greedy(state)
+        }
+    }
+
+    /// Stores a transition.
+    pub fn observe(&mut self, transition: &Transition) -> Result<()> {
+        let actions = *self.online.sizes().last().unwrap_or(&1);
+        if transition.action >= actions {
+            return Err(DqnError::Input(format!(
+                "action {} out of range",
+                transition.action
+            )));
+        }
+        self.replay.push(transition)
+    }
+
+    /// Whether enough transitions are stored to learn.
+    pub fn ready(&self) -> bool {
+        self.replay.len() >= self.config.learning_starts.max(1)
+    }
+
+    /// One gradient step on a sampled batch: its TD loss, or `None` before learning starts.
+    pub fn train_step(&mut self) -> Result<Option<f32>> {
+        if !self.ready() {
+            return Ok(None);
+        }
+        let Some(batch) = self
+            .replay
+            .sample(self.config.batch_size, &mut self.replay_rng)
+        else {
+            return Ok(None);
+        };
+        self.train_on(&batch).map(Some)
+    }
+
+    /// One gradient step on `batch`; returns its TD loss (before the step).
+    pub fn train_on(&mut self, batch: &Batch) -> Result<f32> {
+        let dim = self.online.sizes()[0];
+        let b = batch.size;
+        let dev = &Device::Cpu;
+        let states = Tensor::from_slice(&batch.states, (b, dim), dev)?;
+        let next_states = Tensor::from_slice(&batch.next_states, (b, dim), dev)?;
+        let actions = Tensor::from_slice(&batch.actions, (b, 1), dev)?;
+        let rewards = Tensor::from_slice(&batch.rewards, b, dev)?;
+        let not_terminal = Tensor::from_slice(&batch.not_terminal, b, dev)?;
+
+        let q_next = self.target.forward(&next_states)?.detach();
+        let target = td_target(&rewards, &not_terminal, &q_next, self.config.gamma)?;
+        let q_sa = self
+            .online
+            .forward(&states)?
+            .gather(&actions, 1)?
+            .squeeze(1)?;
+        let loss = candle_nn::loss::mse(&q_sa, &target)?;
+        let grads = loss.backward()?;
+        self.adam.step(&grads, &self.config)?;
+
+        self.updates += 1;
+        if self.updates.is_multiple_of(self.config.target_update_every) {
+            self.target.copy_from(&self.online)?;
+        }
+        Ok(loss.to_scalar::<f32>()?)
+    }
+
+    /// Parts a checkpoint needs: the Adam moments (m, v) and step.
+    pub(crate) fn adam_parts(&self) -> (&[Var], &[Var], u64) {
+        (&self.adam.m, &self.adam.v, self.adam.step)
+    }
+
+    /// Sets the counters a checkpoint restores.
+    pub(crate) fn restore_counters(&mut self, updates: u64, explore_steps: u64, adam_step: u64) {
+        self.updates = updates;
+        self.explore_steps = explore_steps;
+        self.adam.step = adam_step;
+    }
+
+    /// Online network, target network and Adam moments, mutable (a checkpoint loads them).
+    pub(crate) fn networks_mut(&mut self) -> (&mut QNetwork, &mut QNetwork, &[Var], &[Var]) {
+        (
+            &mut self.online,
+            &mut self.target,
+            &self.adam.m,
+            &self.adam.v,
+        )
+    }
+
+    /// The RNG positions (exploration, replay), so a checkpoint resumes them.
+    pub(crate) fn rng_positions(&self) -> (u128, u128) {
+        (
+            self.explore_rng.get_word_pos(),
+            self.replay_rng.get_word_pos(),
+        )
+    }
+
+    /// Restores the RNG positions.
+    pub(crate) fn set_rng_positions(&mut self, explore: u128, replay: u128) {
+        self.explore_rng.set_word_pos(explore);
+        self.replay_rng.set_word_pos(replay);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small(seed: u64) -> LearnerConfig {
+        LearnerConfig {
+            hidden: vec![32],
+            learning_starts: 16,
+            batch_size: 32,
+            seed,
+            ..LearnerConfig::default()
+        }
+    }
+
+    fn random_transitions(n: usize, dim: usize, actions: usize, seed: u64) -> Vec<Transition> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..n)
+            .map(|_| Transition {
+                state: (0..dim).map(|_| rng.random::<f32>()).collect(),
+                action: rng.random_range(0..actions),
+                reward: rng.random::<f32>() - 0.5,
+                next_state: (0..dim).map(|_| rng.random::<f32>()).collect(),
+                terminal: false,
+                truncated: false,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn td_target_of_a_hand_made_batch() {
+        let dev = &Device::Cpu;
+        let rewards = Tensor::new(&[1.0f32, -2.0, 0.5], dev).unwrap();
+        let not_terminal = Tensor::new(&[1.0f32, 0.0, 1.0], dev).unwrap();
+        let q_next = Tensor::new(&[[0.5f32, 3.0], [10.0, 1.0], [-4.0, -1.0]], dev).unwrap();
+        let target = td_target(&rewards, &not_terminal, &q_next, 0.9).unwrap();
+        // 1 + 0.9·3 = 3.7; terminal: −2; 0.5 + 0.9·(−1) = −0.4.
+        let got = target.to_vec1::<f32>().unwrap();
+        for (g, w) in got.iter().zip([3.7f32, -2.0, -0.4]) {
+            assert!((g - w).abs() < 1e-6, "{got:?}");
+        }
+    }
+
+    #[test]
+    fn one_gradient_step_moves_q_toward_the_target() {
+        // A lone transition with γ = 0: the target is r itself.
+        let config = LearnerConfig {
+            gamma: 0.0,
+            lr: 1e-2,
+            ..small(5)
+        };
+        let mut l = Learner::with_sizes(config, 3, 2).unwrap();
+        let s = vec![0.2f32, 0.4, 0.6];
+        let before = l.q_values(&s).unwrap()[1];
+        let batch = Batch {
+            size: 1,
+            states: s.clone(),
+            actions: vec![1],
+            rewards: vec![before + 1.0],
+            next_states: s.clone(),
+            not_terminal: vec![1.0],
+        };
+        let loss = l.train_on(&batch).unwrap();
+        assert!((loss - 1.0).abs() < 1e-4, "loss {loss}");
+        assert!(l.q_values(&s).unwrap()[1] > before);
+    }
+
+    #[test]
+    fn same_seed_same_weights() {
+        let data = random_transitions(100, 14, 64, 9);
+        let run = |seed: u64| {
+            let mut l = Learner::new(small(seed), 6).unwrap();
+            let mut actions = Vec::new();
+            for t in &data {
+                l.observe(t).unwrap();
+                actions.push(l.act(&t.state, true).unwrap());
+                l.train_step().unwrap();
+            }
+            (l.online().flat_weights().unwrap(), actions, l.updates())
+        };
+        let (w1, a1, u1) = run(42);
+        let (w2, a2, u2) = run(42);
+        assert_eq!(u1, 85);
+        assert_eq!((u1, &a1), (u2, &a2));
+        assert!(w1 == w2, "same seed, different weights");
+        let (w3, _, _) = run(43);
+        assert!(w1 != w3);
+    }
+
+    #[test]
+    fn target_network_is_copied_every_n_updates() {
+        let config = LearnerConfig {
+            target_update_every: 3,
+            ..small(1)
+        };
+        let mut l = Learner::new(config, 6).unwrap();
+        for t in random_transitions(40, 14, 64, 2) {
+            l.observe(&t).unwrap();
+        }
+        let same =
+            |l: &Learner| l.online().flat_weights().unwrap() == l.target().flat_weights().unwrap();
+        assert!(same(&l));
+        l.train_step().unwrap().unwrap();
+        l.train_step().unwrap().unwrap();
+        assert!(!same(&l));
+        l.train_step().unwrap().unwrap();
+        assert!(same(&l));
+    }
+
+    #[test]
+    fn epsilon_decays_linearly_and_learning_waits() {
+        let config = LearnerConfig {
+            epsilon_start: 1.0,
+            epsilon_end: 0.0,
+            epsilon_decay_steps: 10,
+            ..small(0)
+        };
+        let mut l = Learner::new(config, 6).unwrap();
+        assert_eq!(l.epsilon(), 1.0);
+        for _ in 0..5 {
+            l.act(&[0.5; 14], true).unwrap();
+        }
+        assert!((l.epsilon() - 0.5).abs() < 1e-12);
+        for _ in 0..10 {
+            l.act(&[0.5; 14], true).unwrap();
+        }
+        assert_eq!(l.epsilon(), 0.0);
+        assert_eq!(l.train_step().unwrap(), None);
+        assert!(l.act(&[0.5; 3], true).is_err());
+        let bad = Transition {
+            action: 64,
+            ..random_transitions(1, 14, 64, 0)[0].clone()
+        };
+        assert!(l.observe(&bad).is_err());
+        assert!(
+            Learner::new(
+                LearnerConfig {
+                    gamma: 2.0,
+                    ..small(0)
+                },
+                6
+            )
+            .is_err()
+        );
+    }
+
+    /// A contextual bandit: the right action is the bits (s0 > ½, s1 > ½), reward 1 for it and
+    /// 0 otherwise. With γ = 0 the network must learn Q(s, a) = [a is right]; its loss falls
+    /// and its greedy action becomes the right one.
+    #[test]
+    fn learns_a_contextual_bandit() {
+        let right = |s: &[f32]| usize::from(s[0] > 0.5) | (usize::from(s[1] > 0.5) << 1);
+        let config = LearnerConfig {
+            hidden: vec![64, 64],
+            gamma: 0.0,
+            batch_size: 64,
+            learning_starts: 64,
+            ..LearnerConfig::default()
+        };
+        let mut l = Learner::with_sizes(config, 4, 4).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut losses = Vec::new();
+        for _ in 0..1500 {
+            let s: Vec<f32> = (0..4).map(|_| rng.random()).collect();
+            let a = rng.random_range(0..4);
+            let r = if a == right(&s) { 1.0 } else { 0.0 };
+            l.observe(&Transition {
+                next_state: s.clone(),
+                state: s,
+                action: a,
+                reward: r,
+                terminal: false,
+                truncated: false,
+            })
+            .unwrap();
+            if let Some(loss) = l.train_step().unwrap() {
+                losses.push(loss);
+            }
+        }
+        let mean = |xs: &[f32]| xs.iter().sum::<f32>() / xs.len() as f32;
+        let (first, last) = (mean(&losses[..50]), mean(&losses[losses.len() - 50..]));
+        assert!(last < first / 3.0, "loss {first} → {last}");
+        let correct = (0..200)
+            .filter(|_| {
+                let s: Vec<f32> = (0..4).map(|_| rng.random()).collect();
+                l.greedy(&s).unwrap() == right(&s)
+            })
+            .count();
+        assert!(correct >= 180, "{correct}/200 greedy actions right");
+    }
+
+    /// Timings of one gradient step (batch 128, 14 → 128 → 128 → 64) and of one action, ours
+    /// and a plain candle step (candle_nn `Linear` + `AdamW`) for comparison. Run with
+    /// `RAYON_NUM_THREADS=1 cargo test --release -p vavswarm-agents bench_ -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn bench_gradient_step_and_action() {
+        use candle_nn::{Optimizer, VarBuilder, VarMap};
+        use std::time::Instant;
+
+        let mut l = Learner::new(LearnerConfig::default(), 6).unwrap();
+        for t in random_transitions(1000, 14, 64, 1) {
+            l.observe(&t).unwrap();
+        }
+        let time = |n: u32, f: &mut dyn FnMut()| {
+            for _ in 0..n / 10 {
+                f();
+            }
+            let start = Instant::now();
+            for _ in 0..n {
+                f();
+            }
+            start.elapsed().as_secs_f64() * 1e3 / f64::from(n)
+        };
+        let step = time(2000, &mut || {
+            l.train_step().unwrap();
+        });
+        let state = vec![0.5f32; 14];
+        let act = time(5000, &mut || {
+            l.act(&state, true).unwrap();
+        });
+        let batch = l
+            .replay
+            .sample(128, &mut ChaCha8Rng::seed_from_u64(0))
+            .unwrap();
+        let sample = time(5000, &mut || {
+            l.replay
+                .sample(128, &mut ChaCha8Rng::seed_from_u64(0))
+                .unwrap();
+        });
+
+        // Plain candle: VarBuilder-made Linear layers, candle_nn::AdamW (weight decay 0).
+        let varmap = VarMap::new();
+        let vb = VarBuilder::from_varmap(&varmap, candle_core::DType::F32, &Device::Cpu);
+        let l1 = candle_nn::linear(14, 128, vb.pp("l1")).unwrap();
+        let l2 = candle_nn::linear(128, 128, vb.pp("l2")).unwrap();
+        let l3 = candle_nn::linear(128, 64, vb.pp("l3")).unwrap();
+        let t1 = candle_nn::linear(14, 128, vb.pp("t1")).unwrap();
+        let t2 = candle_nn::linear(128, 128, vb.pp("t2")).unwrap();
+        let t3 = candle_nn::linear(128, 64, vb.pp("t3")).unwrap();
+        let params = candle_nn::ParamsAdamW {
+            lr: 1e-3,
+            weight_decay: 0.0,
+            ..Default::default()
+        };
+        let online_vars: Vec<Var> = varmap
+            .data()
+            .lock()
+            .unwrap()
+            .iter()
+            .filter(|(k, _)| k.starts_with('l'))
+            .map(|(_, v)| v.clone())
+            .collect();
+        let mut opt = candle_nn::AdamW::new(online_vars, params).unwrap();
+        let dev = &Device::Cpu;
+        let plain = time(2000, &mut || {
+            use candle_nn::Module;
+            let s = Tensor::from_slice(&batch.states, (128, 14), dev).unwrap();
+            let s2 = Tensor::from_slice(&batch.next_states, (128, 14), dev).unwrap();
+            let a = Tensor::from_slice(&batch.actions, (128, 1), dev).unwrap();
+            let r = Tensor::from_slice(&batch.rewards, 128, dev).unwrap();
+            let nt = Tensor::from_slice(&batch.not_terminal, 128, dev).unwrap();
+            let qn = t3
+                .forward(
+                    &t2.forward(&t1.forward(&s2).unwrap().relu().unwrap())
+                        .unwrap()
+                        .relu()
+                        .unwrap(),
+                )
+                .unwrap()
+                .detach();
+            let target = td_target(&r, &nt, &qn, 0.9).unwrap();
+            let q = l3
+                .forward(
+                    &l2.forward(&l1.forward(&s).unwrap().relu().unwrap())
+                        .unwrap()
+                        .relu()
+                        .unwrap(),
+                )
+                .unwrap();
+            let q_sa = q.gather(&a, 1).unwrap().squeeze(1).unwrap();
+            let loss = candle_nn::loss::mse(&q_sa, &target).unwrap();
+            opt.backward_step(&loss).unwrap();
+        });
+        println!(
+            "threads {}: gradient step {step:.3} ms (plain candle {plain:.3} ms), \
+             action {act:.4} ms, replay sample {sample:.4} ms",
+            candle_core::utils::get_num_threads()
+        );
+    }
+}

@@ -1,0 +1,282 @@
+//! The uniform replay buffer (the paper's "memory buffer"): a ring of the last `capacity`
+//! transitions, sampled uniformly with replacement by a seeded RNG, so a seed fixes the
+//! batches. States are kept flat (one `Vec<f32>` per field) so a batch is a few copies.
+//!
+//! Run (episode) boundaries are **truncations**: the simulated year stops, the building does
+//! not. A truncated transition still bootstraps from its next state; only a `terminal` one
+//! (which HVAC control never has) would not.
+
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+use super::{DqnError, Result};
+
+/// Default capacity, transitions (the paper's buffer size).
+pub const DEFAULT_CAPACITY: usize = 10_000;
+
+/// One transition (s, a, r, s').
+#[derive(Debug, Clone, PartialEq)]
+pub struct Transition {
+    /// s: the state the action was taken in.
+    pub state: Vec<f32>,
+    /// a: the joint action.
+    pub action: usize,
+    /// r: the reward of the step the action led to.
+    pub reward: f32,
+    /// s': the state the action led to.
+    pub next_state: Vec<f32>,
+    /// s' ends the task (no bootstrap). Never set for HVAC control.
+    pub terminal: bool,
+    /// s' is the last state of a run (still bootstrapped; kept for the record).
+    pub truncated: bool,
+}
+
+/// A sampled batch, flat and row-major.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Batch {
+    /// Rows in the batch.
+    pub size: usize,
+    /// States, `size × dim`.
+    pub states: Vec<f32>,
+    /// Actions, `size`.
+    pub actions: Vec<u32>,
+    /// Rewards, `size`.
+    pub rewards: Vec<f32>,
+    /// Next states, `size × dim`.
+    pub next_states: Vec<f32>,
+    /// 1 − terminal, `size` (truncated transitions have 1).
+    pub not_terminal: Vec<f32>,
+}
+
+/// The ring of transitions.
+#[derive(Debug, Clone)]
+pub struct ReplayBuffer {
+    capacity: usize,
+    dim: usize,
+    states: Vec<f32>,
+    actions: Vec<u32>,
+    rewards: Vec<f32>,
+    next_states: Vec<f32>,
+    terminal: Vec<bool>,
+    truncated: Vec<bool>,
+    /// Where the next transition goes.
+    next: usize,
+    len: usize,
+}
+
+impl ReplayBuffer {
+    /// An empty buffer of `capacity` transitions of `dim`-value states.
+    pub fn new(capacity: usize, dim: usize) -> Result<Self> {
+        if capacity == 0 || dim == 0 {
+            return Err(DqnError::Config(
+                "replay capacity and state size must be > 0".into(),
+            ));
+        }
+        Ok(ReplayBuffer {
+            capacity,
+            dim,
+            states: vec![0.0; capacity * dim],
+            actions: vec![0; capacity],
+            rewards: vec![0.0; capacity],
+            next_states: vec![0.0; capacity * dim],
+            terminal: vec![false; capacity],
+            truncated: vec![false; capacity],
+            next: 0,
+            len: 0,
+        })
+    }
+
+    /// Transitions held.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether it holds none.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Its capacity.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// Adds a transition, overwriting the oldest when full. Refuses states of the wrong size
+    /// and non-finite values.
+    pub fn push(&mut self, t: &Transition) -> Result<()> {
+        if t.state.len() != self.dim || t.next_state.len() != self.dim {
+            return Err(DqnError::Input(format!(
+                "transition states must have {} values",
+                self.dim
+            )));
+        }
+        let finite = t.reward.is_finite()
+            && t.state.iter().all(|v| v.is_finite())
+            && t.next_state.iter().all(|v| v.is_finite());
+        if !finite {
+            return Err(DqnError::Input("transition has a non-finite value".into()));
+        }
+        let action = u32::try_from(t.action)
+            .map_err(|_| DqnError::Input(format!("action {} is too large", t.action)))?;
+        let i = self.next;
+        let row = i * self.dim..(i + 1) * self.dim;
+        self.states[row.clone()].copy_from_slice(&t.state);
+        self.next_states[row].copy_from_slice(&t.next_state);
+        self.actions[i] = action;
+        self.rewards[i] = t.reward;
+        self.terminal[i] = t.terminal;
+        self.truncated[i] = t.truncated;
+        self.next = (i + 1) % self.capacity;
+        self.len = (self.len + 1).min(self.capacity);
+        Ok(())
+    }
+
+    /// Marks the newest transition as the last of its run (a truncation).
+    pub fn mark_last_truncated(&mut self) {
+        if self.len > 0 {
+            let last = (self.next + self.capacity - 1) % self.capacity;
+            self.truncated[last] = true;
+        }
+    }
+
+    /// The transition `age` pushes ago (0 = the newest).
+    pub fn recent(&self, age: usize) -> Option<Transition> {
+        if age >= self.len {
+            return None;
+        }
+        let i = (self.next + self.capacity - 1 - age) % self.capacity;
+        Some(self.get(i))
+    }
+
+    fn get(&self, i: usize) -> Transition {
+        let row = i * self.dim..(i + 1) * self.dim;
+        Transition {
+            state: self.states[row.clone()].to_vec(),
+            action: self.actions[i] as usize,
+            reward: self.rewards[i],
+            next_state: self.next_states[row].to_vec(),
+            terminal: self.terminal[i],
+            truncated: self.truncated[i],
+        }
+    }
+
+    /// `size` transitions drawn uniformly with replacement, or `None` while empty.
+    pub fn sample(&self, size: usize, rng: &mut ChaCha8Rng) -> Option<Batch> {
+        if self.len == 0 || size == 0 {
+            return None;
+        }
+        let mut batch = Batch {
+            size,
+            states: Vec::with_capacity(size * self.dim),
+            actions: Vec::with_capacity(size),
+            rewards: Vec::with_capacity(size),
+            next_states: Vec::with_capacity(size * self.dim),
+            not_terminal: Vec::with_capacity(size),
+        };
+        for _ in 0..size {
+            let i = rng.random_range(0..self.len);
+            let row = i * self.dim..(i + 1) * self.dim;
+            batch.states.extend_from_slice(&self.states[row.clone()]);
+            batch.next_states.extend_from_slice(&self.next_states[row]);
+            batch.actions.push(self.actions[i]);
+            batch.rewards.push(self.rewards[i]);
+            batch
+                .not_terminal
+                .push(if self.terminal[i] { 0.0 } else { 1.0 });
+        }
+        Some(batch)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn t(k: usize) -> Transition {
+        Transition {
+            state: vec![k as f32, 0.0],
+            action: k,
+            reward: -(k as f32),
+            next_state: vec![k as f32 + 1.0, 0.0],
+            terminal: false,
+            truncated: false,
+        }
+    }
+
+    #[test]
+    fn ring_keeps_the_newest() {
+        let mut b = ReplayBuffer::new(3, 2).unwrap();
+        assert!(b.is_empty());
+        for k in 0..5 {
+            b.push(&t(k)).unwrap();
+        }
+        assert_eq!(b.len(), 3);
+        assert_eq!(b.recent(0).unwrap().action, 4);
+        assert_eq!(b.recent(2).unwrap().action, 2);
+        assert!(b.recent(3).is_none());
+        b.mark_last_truncated();
+        assert!(b.recent(0).unwrap().truncated);
+        assert!(!b.recent(1).unwrap().truncated);
+    }
+
+    #[test]
+    fn sampling_is_seeded_and_rows_stay_together() {
+        let mut b = ReplayBuffer::new(100, 2).unwrap();
+        for k in 0..50 {
+            b.push(&t(k)).unwrap();
+        }
+        let one = b.sample(16, &mut ChaCha8Rng::seed_from_u64(7)).unwrap();
+        let two = b.sample(16, &mut ChaCha8Rng::seed_from_u64(7)).unwrap();
+        assert_eq!(one, two);
+        for r in 0..16 {
+            let k = one.actions[r] as f32;
+            assert_eq!(one.states[2 * r], k);
+            assert_eq!(one.next_states[2 * r], k + 1.0);
+            assert_eq!(one.rewards[r], -k);
+            assert_eq!(one.not_terminal[r], 1.0);
+        }
+    }
+
+    #[test]
+    fn truncation_still_bootstraps_terminal_does_not() {
+        let mut b = ReplayBuffer::new(2, 2).unwrap();
+        b.push(&Transition {
+            truncated: true,
+            ..t(0)
+        })
+        .unwrap();
+        let batch = b.sample(4, &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        assert!(batch.not_terminal.iter().all(|v| *v == 1.0));
+        let mut b = ReplayBuffer::new(2, 2).unwrap();
+        b.push(&Transition {
+            terminal: true,
+            ..t(0)
+        })
+        .unwrap();
+        let batch = b.sample(4, &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        assert!(batch.not_terminal.iter().all(|v| *v == 0.0));
+    }
+
+    #[test]
+    fn bad_transitions_are_refused() {
+        let mut b = ReplayBuffer::new(2, 2).unwrap();
+        assert!(
+            b.push(&Transition {
+                state: vec![0.0],
+                ..t(0)
+            })
+            .is_err()
+        );
+        assert!(
+            b.push(&Transition {
+                reward: f32::NAN,
+                ..t(0)
+            })
+            .is_err()
+        );
+        assert!(b.is_empty());
+        assert!(b.sample(4, &mut ChaCha8Rng::seed_from_u64(1)).is_none());
+        assert!(ReplayBuffer::new(0, 2).is_err());
+    }
+}
