@@ -192,8 +192,10 @@ fn our_copy_of_the_building_schedule_equals_the_models_own() {
     let (spec, _d2) = run_spec(&scenario);
     let (our_schedule, _) = energyplus::run(engine(), spec, schedule_controller()).unwrap();
     let ratio = our_schedule.energy.hvac_j / model_schedule.energy.hvac_j;
+    // A weekday or an hour off would move the energy by percents; the tolerance only absorbs
+    // the noise of other tests' simulations running in this process at the same time.
     assert!(
-        (ratio - 1.0).abs() < 1e-6,
+        (ratio - 1.0).abs() < 1e-4,
         "ours {our_schedule:?} vs the model's {model_schedule:?}"
     );
 }
@@ -442,8 +444,9 @@ fn two_simulations_run_side_by_side_and_agree_with_one_alone() {
         let side_by_side = h.join().unwrap();
         assert_eq!(side_by_side.steps, alone.steps);
         // Not bit for bit: EnergyPlus keeps a little process-wide state that concurrent runs
-        // share (differences of about 1e-8 were seen). Separate processes are bit-exact.
+        // share (differences from 1e-8 up to 3.4e-6 relative were seen). Separate processes
+        // are bit-exact. A real race would show as a crash or a gross difference.
         let relative = (side_by_side.energy.hvac_j / alone.energy.hvac_j - 1.0).abs();
-        assert!(relative < 1e-6, "{side_by_side:?} vs {alone:?}");
+        assert!(relative < 1e-4, "{side_by_side:?} vs {alone:?}");
     }
 }
