@@ -46,17 +46,7 @@ fn decode(topic: &Topic, bytes: &[u8]) -> Option<Incoming> {
     })
 }
 
-/// How nodes join the bus (the swarm file's `[bus]`).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct Transport {
-    /// Nodes connect to each other directly (each listens on a loopback port) instead of
-    /// sending everything through the router.
-    pub peer_to_peer: bool,
-    /// zenoh's low-latency transport (no transmission task; every side must agree).
-    pub low_latency: bool,
-}
-
-fn base_config(mode: &str, transport: Transport) -> Result<zenoh::Config> {
+fn base_config(mode: &str) -> Result<zenoh::Config> {
     let mut config = zenoh::Config::default();
     let set = |config: &mut zenoh::Config, key: &str, value: &str| {
         config
@@ -65,16 +55,12 @@ fn base_config(mode: &str, transport: Transport) -> Result<zenoh::Config> {
     };
     set(&mut config, "mode", &format!("\"{mode}\""))?;
     set(&mut config, "scouting/multicast/enabled", "false")?;
-    if transport.low_latency {
-        set(&mut config, "transport/unicast/lowlatency", "true")?;
-        set(&mut config, "transport/unicast/qos/enabled", "false")?;
-    }
     Ok(config)
 }
 
 /// Starts a zenoh router listening on `endpoint` (e.g. `tcp/127.0.0.1:7447`).
-pub fn start_router(endpoint: &str, transport: Transport) -> Result<zenoh::Session> {
-    let mut config = base_config("router", transport)?;
+pub fn start_router(endpoint: &str) -> Result<zenoh::Session> {
+    let mut config = base_config("router")?;
     config
         .insert_json5("listen/endpoints", &format!("[\"{endpoint}\"]"))
         .map_err(|e| anyhow!("zenoh listen endpoint {endpoint}: {e}"))?;
@@ -98,24 +84,13 @@ pub struct Bus {
 }
 
 impl Bus {
-    /// Joins the swarm of run `run_id` through its router at `endpoint`.
-    pub fn connect(endpoint: &str, run_id: &str, transport: Transport) -> Result<Bus> {
+    /// Connects to the router at `endpoint` as a client of run `run_id`.
+    pub fn connect(endpoint: &str, run_id: &str) -> Result<Bus> {
         let keys = Keys::new(run_id)?;
-        let mode = if transport.peer_to_peer {
-            "peer"
-        } else {
-            "client"
-        };
-        let mut config = base_config(mode, transport)?;
+        let mut config = base_config("client")?;
         config
             .insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]"))
             .map_err(|e| anyhow!("zenoh connect endpoint {endpoint}: {e}"))?;
-        if transport.peer_to_peer {
-            // Loopback only, on a port the system picks; peers learn it through the router.
-            config
-                .insert_json5("listen/endpoints", "[\"tcp/127.0.0.1:0\"]")
-                .map_err(|e| anyhow!("zenoh listen endpoint: {e}"))?;
-        }
         let session = zenoh::open(config)
             .wait()
             .map_err(|e| anyhow!("cannot reach the swarm's zenoh router at {endpoint}: {e}"))?;

@@ -166,7 +166,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         swarm.bus.port
     };
     let endpoint = format!("tcp/{}:{port}", swarm.bus.host);
-    let _router = bus::start_router(&endpoint, swarm.bus.transport())?;
+    let _router = bus::start_router(&endpoint)?;
     eprintln!(
         "vavswarm: run {run_id}, router on {endpoint}, run folder {}",
         run_dir.display()
@@ -238,7 +238,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
     }
     // The launcher's own view of the run: progress from the site observations.
     let (tx, events) = channel();
-    let mut watcher = Bus::connect(&endpoint, &run_id, swarm.bus.transport())?;
+    let mut watcher = Bus::connect(&endpoint, &run_id)?;
     watcher.subscribe(&watcher.keys.key(&Topic::Site), tx)?;
     let days = swarm.scenario.run_period.days();
     let progress = crate::baseline::day_progress(days, &run_id, !args.json);

@@ -47,28 +47,6 @@ pub struct BusConfig {
     /// TCP port; 0 picks a free one.
     #[serde(default)]
     pub port: u16,
-    /// `client`: every message goes through the router (the default); `peer`: nodes also
-    /// connect to each other directly, on loopback.
-    #[serde(default = "default_mode")]
-    pub mode: String,
-    /// zenoh's low-latency transport (measured 25 % faster rounds with `peer`; zenoh then logs
-    /// harmless errors when two peers race to connect to each other).
-    #[serde(default)]
-    pub low_latency: bool,
-}
-
-fn default_mode() -> String {
-    "client".into()
-}
-
-impl BusConfig {
-    /// The transport every node and the router use.
-    pub fn transport(&self) -> crate::bus::Transport {
-        crate::bus::Transport {
-            peer_to_peer: self.mode == "peer",
-            low_latency: self.low_latency,
-        }
-    }
 }
 
 fn default_host() -> String {
@@ -80,8 +58,6 @@ impl Default for BusConfig {
         BusConfig {
             host: default_host(),
             port: 0,
-            mode: default_mode(),
-            low_latency: false,
         }
     }
 }
@@ -306,12 +282,6 @@ impl SwarmFile {
                 t.actuation_ms
             );
         }
-        if self.bus.mode != "client" && self.bus.mode != "peer" {
-            bail!(
-                "bus.mode: {:?} must be \"client\" or \"peer\"",
-                self.bus.mode
-            );
-        }
         if self.bus.host != "127.0.0.1" && self.bus.host != "localhost" && self.bus.host != "::1" {
             bail!(
                 "bus.host: {:?}: the launcher starts its router on loopback only",
@@ -376,6 +346,5 @@ mod tests {
         bad("run_id = \"a/b\"\n", "run_id");
         bad("[zones.restart]\npolicy = \"sometimes\"\n", "sometimes");
         bad("[scenario]\nsteps_per_hour = 7\n", "steps_per_hour");
-        bad("[bus]\nmode = \"mesh\"\n", "bus.mode");
     }
 }

@@ -390,24 +390,3 @@ fn nodes_do_not_outlive_a_launcher_killed_outright() {
         node_pids(&out, "node")
     );
 }
-
-#[test]
-fn peer_to_peer_low_latency_links_give_the_same_run() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("run");
-    let swarm = swarm_file(
-        dir.path(),
-        "p2p",
-        "",
-        "[bus]\nmode = \"peer\"\nlow_latency = true\n",
-    );
-    let (output, report) = finished(launch(&swarm, &out).spawn().unwrap());
-    assert!(output.status.success(), "{report}");
-    assert_eq!(report["plant"]["missed_zone_steps"], 0);
-    assert_eq!(csv_rows(&out), STEPS);
-    let alone = plant_alone_mj();
-    assert!(
-        (kpi_energy_mj(&report) - alone).abs() <= 1e-9 * alone,
-        "{report}"
-    );
-}

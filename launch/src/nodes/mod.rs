@@ -94,7 +94,7 @@ pub fn join(
         .clone()
         .context("the swarm file has no run id")?;
     let (tx, events) = std::sync::mpsc::channel();
-    let bus = Bus::connect(endpoint, &run_id, swarm.bus.transport())?;
+    let bus = Bus::connect(endpoint, &run_id)?;
     Ok((run_id, bus, tx, events))
 }
 
