@@ -439,7 +439,7 @@ pub struct Clock {
     /// Hour of day 0..23 at the start of the step.
     pub hour: u8,
     /// Which step of the hour this is, 1..=steps_per_hour. (`minutes()` is derived from a
-    /// floating-point clock and can be off by a step; this count is exact.)
+    /// floating-point clock and was seen a minute off; this count is exact.)
     pub step_in_hour: u32,
     /// 0 for a regular day, else the holiday type index.
     pub holiday: u8,
