@@ -330,6 +330,15 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         std::thread::sleep(Duration::from_millis(20));
     };
     progress.finish_and_clear();
+    if !completed {
+        // The reason is in the plant's own words, at the end of its log.
+        let log =
+            std::fs::read_to_string(run_dir.join("logs").join("plant.log")).unwrap_or_default();
+        let tail: Vec<&str> = log.lines().rev().take(3).collect();
+        for line in tail.into_iter().rev() {
+            eprintln!("[     plant] {line}");
+        }
+    }
     report(
         &run_dir,
         &nodes,

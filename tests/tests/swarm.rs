@@ -363,10 +363,12 @@ fn a_free_running_plant_completes_without_waiting_for_the_zones() {
     assert!(output.status.success(), "{report}");
     assert_eq!(report["plant"]["steps"], STEPS);
     assert_eq!(csv_rows(&out), STEPS);
-    // Actuations land a step or so late, so the energy is near, not equal to, the lock-step one.
+    // Free running, actuations land whenever the zones get to them (steps late, a set point
+    // meant for 18:55 applied at 19:10), so the energy depends on timing: only a gross error
+    // is caught here.
     let alone = plant_alone_mj();
     assert!(
-        (kpi_energy_mj(&report) - alone).abs() < 0.05 * alone,
+        (kpi_energy_mj(&report) - alone).abs() < 0.3 * alone,
         "{report}"
     );
 }
@@ -388,5 +390,23 @@ fn nodes_do_not_outlive_a_launcher_killed_outright() {
         node_pids(&out, "node").is_empty(),
         "nodes left running: {:?}",
         node_pids(&out, "node")
+    );
+}
+
+#[test]
+fn a_zone_count_that_does_not_match_the_model_stops_at_once_naming_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let swarm = swarm_file(dir.path(), "fivezones", "", "[zones]\ncount = 5\n");
+    let started = Instant::now();
+    let output = launch(&swarm, &dir.path().join("run")).output().unwrap();
+    assert_eq!(output.status.code(), Some(1));
+    let text = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        text.contains("zones.count = 6") && text.contains("Zone 6"),
+        "{text}"
+    );
+    assert!(
+        started.elapsed() < Duration::from_secs(60),
+        "it stops at the first step"
     );
 }

@@ -7,7 +7,7 @@ use std::path::Path;
 use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::time::Instant;
 
-use anyhow::{Result, bail};
+use anyhow::Result;
 use vavswarm_plant::energyplus::{
     self, Controller, Decision, Engine, Observation, Setpoints, ZoneInfo,
 };
@@ -43,6 +43,8 @@ struct PlantNode {
     barrier: bool,
     actuation_timeout: std::time::Duration,
     zones: usize,
+    /// Zone agents the swarm file starts.
+    expected_zones: usize,
     /// The set points in force, per zone (None: the model's own schedule).
     applied: Vec<Option<Setpoints>>,
     /// Each zone agent's dropped-message count, from its last actuation.
@@ -128,6 +130,20 @@ impl PlantNode {
 
 impl Controller for PlantNode {
     fn start(&mut self, zones: &[ZoneInfo]) {
+        if zones.len() != self.expected_zones {
+            // Stop at the first step rather than run a year with zones nobody controls.
+            self.error = Some(anyhow::anyhow!(
+                "the model has {} controllable zones ({}) but the swarm file starts {} zone agents: set zones.count = {}",
+                zones.len(),
+                zones
+                    .iter()
+                    .map(|z| z.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                self.expected_zones,
+                zones.len()
+            ));
+        }
         self.zones = zones.len();
         self.applied = vec![None; zones.len()];
         self.last_dropped = vec![0; zones.len()];
@@ -263,6 +279,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
         barrier: swarm.plant.barrier,
         actuation_timeout: swarm.timeouts.actuation(),
         zones: 0,
+        expected_zones: swarm.zones.count as usize,
         applied: Vec::new(),
         last_dropped: Vec::new(),
         pending: None,
@@ -282,13 +299,6 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
         ..Default::default()
     };
     node.publish_pending(&last);
-    if summary.zones.len() != swarm.zones.count as usize {
-        bail!(
-            "the model has {} controllable zones but the swarm file starts {} zone agents (zones.count)",
-            summary.zones.len(),
-            swarm.zones.count
-        );
-    }
     let reason = if summary.stopped_early {
         "stopped"
     } else {
