@@ -86,7 +86,7 @@ pub struct Bus {
 impl Bus {
     /// Connects to the router at `endpoint` as a client of run `run_id`.
     pub fn connect(endpoint: &str, run_id: &str) -> Result<Bus> {
-        let keys = Keys::new(run_id)?;
+        Keys::new(run_id)?; // a bad run id fails before any connection is made
         let mut config = base_config("client")?;
         config
             .insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]"))
@@ -94,9 +94,14 @@ impl Bus {
         let session = zenoh::open(config)
             .wait()
             .map_err(|e| anyhow!("cannot reach the swarm's zenoh router at {endpoint}: {e}"))?;
+        Bus::attach(session, run_id)
+    }
+
+    /// Uses an open session (e.g. the launcher's router) for run `run_id`.
+    pub fn attach(session: zenoh::Session, run_id: &str) -> Result<Bus> {
         Ok(Bus {
             session,
-            keys,
+            keys: Keys::new(run_id)?,
             subscribers: Vec::new(),
             liveliness: Vec::new(),
         })

@@ -51,6 +51,20 @@ struct Node {
     exit: Option<std::process::ExitStatus>,
 }
 
+impl Node {
+    fn new(name: String, args: Vec<String>, restart: Restart) -> Node {
+        Node {
+            name,
+            args,
+            restart,
+            child: None,
+            restarts: 0,
+            restart_at: None,
+            exit: None,
+        }
+    }
+}
+
 /// Where the launcher writes.
 struct Logs {
     dir: PathBuf,
@@ -166,7 +180,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         swarm.bus.port
     };
     let endpoint = format!("tcp/{}:{port}", swarm.bus.host);
-    let _router = bus::start_router(&endpoint)?;
+    let router = bus::start_router(&endpoint)?;
     eprintln!(
         "vavswarm: run {run_id}, router on {endpoint}, run folder {}",
         run_dir.display()
@@ -182,48 +196,24 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
             endpoint.clone(),
         ]
     };
-    let mut nodes = vec![Node {
-        name: "recorder".into(),
-        args: base("recorder"),
-        restart: swarm.recorder.restart,
-        child: None,
-        restarts: 0,
-        restart_at: None,
-        exit: None,
-    }];
+    let mut nodes = vec![Node::new(
+        "recorder".into(),
+        base("recorder"),
+        swarm.recorder.restart,
+    )];
     if swarm.controller.kind != "none" {
-        nodes.push(Node {
-            name: "controller".into(),
-            args: base("controller"),
-            restart: swarm.controller.restart,
-            child: None,
-            restarts: 0,
-            restart_at: None,
-            exit: None,
-        });
+        nodes.push(Node::new(
+            "controller".into(),
+            base("controller"),
+            swarm.controller.restart,
+        ));
     }
     for i in 0..swarm.zones.count {
         let mut args = base("zone");
         args.extend(["--zone".to_string(), i.to_string()]);
-        nodes.push(Node {
-            name: format!("zone-{i}"),
-            args,
-            restart: swarm.zones.restart,
-            child: None,
-            restarts: 0,
-            restart_at: None,
-            exit: None,
-        });
+        nodes.push(Node::new(format!("zone-{i}"), args, swarm.zones.restart));
     }
-    nodes.push(Node {
-        name: "plant".into(),
-        args: base("plant"),
-        restart: Restart::Never,
-        child: None,
-        restarts: 0,
-        restart_at: None,
-        exit: None,
-    });
+    nodes.push(Node::new("plant".into(), base("plant"), Restart::Never));
 
     let logs = Logs {
         dir: log_dir,
@@ -236,9 +226,10 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
             .context("cannot handle Ctrl-C")?;
     }
-    // The launcher's own view of the run: progress from the site observations.
+    // The launcher's own view of the run (progress from the site observations, the stop
+    // request) goes through the router's session: no extra connection, no extra hop.
     let (tx, events) = channel();
-    let mut watcher = Bus::connect(&endpoint, &run_id)?;
+    let mut watcher = Bus::attach(router, &run_id)?;
     watcher.subscribe(&watcher.keys.key(&Topic::Site), tx)?;
     let days = swarm.scenario.run_period.days();
     let progress = crate::baseline::day_progress(days, &run_id, !args.json);

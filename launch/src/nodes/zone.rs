@@ -12,11 +12,17 @@ use vavswarm_agents::zone::{ZoneAgent, ZoneAgentConfig};
 use vavswarm_proto::Topic;
 use vavswarm_proto::v1::episode_control::Kind;
 
-use crate::bus::Incoming;
+use crate::bus::{Bus, Incoming};
 use crate::swarm::SwarmFile;
 
 /// How long the agent stays up without hearing anything before it decides the run is over.
 const IDLE_EXIT: Duration = Duration::from_secs(600);
+
+/// Publishes the agent's actuation for its current step.
+fn act(bus: &Bus, agent: &mut ZoneAgent) -> Result<()> {
+    let actuation = agent.actuation();
+    bus.put(&Topic::ZoneActuation(actuation.zone), &actuation)
+}
 
 pub fn run(swarm: &SwarmFile, zone: u32, endpoint: &str) -> Result<()> {
     let (run_id, mut bus, tx, events) = super::join(swarm, endpoint)?;
@@ -50,7 +56,7 @@ pub fn run(swarm: &SwarmFile, zone: u32, endpoint: &str) -> Result<()> {
             }
             Err(RecvTimeoutError::Timeout) if deadline.is_some() => {
                 // No command in time: hold the last one, or fall back to the schedule.
-                bus.put(&Topic::ZoneActuation(zone), &agent.actuation())?;
+                act(&bus, &mut agent)?;
                 deadline = None;
                 continue;
             }
@@ -68,19 +74,19 @@ pub fn run(swarm: &SwarmFile, zone: u32, endpoint: &str) -> Result<()> {
                 }
                 if deadline.is_some() {
                     // A new step before the old one was answered: answer it first.
-                    bus.put(&Topic::ZoneActuation(zone), &agent.actuation())?;
+                    act(&bus, &mut agent)?;
                 }
                 if let Some(state) = agent.on_sensors(&sensors) {
                     bus.put(&Topic::ZoneState(zone), &state)?;
                     if agent.command_ready() {
                         // Its command came ahead of the sensors.
-                        bus.put(&Topic::ZoneActuation(zone), &agent.actuation())?;
+                        act(&bus, &mut agent)?;
                         deadline = None;
                     } else if controller_expected && controller_alive {
                         deadline = Some(Instant::now() + swarm.timeouts.command());
                     } else {
                         // Nobody to wait for: act at once (schedule fall-back).
-                        bus.put(&Topic::ZoneActuation(zone), &agent.actuation())?;
+                        act(&bus, &mut agent)?;
                         deadline = None;
                     }
                 }
@@ -88,7 +94,7 @@ pub fn run(swarm: &SwarmFile, zone: u32, endpoint: &str) -> Result<()> {
             Incoming::Command(key_zone, command) if key_zone == zone => {
                 let accepted = agent.on_command(&command);
                 if accepted && deadline.is_some() {
-                    bus.put(&Topic::ZoneActuation(zone), &agent.actuation())?;
+                    act(&bus, &mut agent)?;
                     deadline = None;
                 }
             }
@@ -111,7 +117,7 @@ pub fn run(swarm: &SwarmFile, zone: u32, endpoint: &str) -> Result<()> {
             Incoming::Alive { node, alive } if node == "controller" => {
                 controller_alive = alive;
                 if !alive && deadline.is_some() {
-                    bus.put(&Topic::ZoneActuation(zone), &agent.actuation())?;
+                    act(&bus, &mut agent)?;
                     deadline = None;
                 }
             }

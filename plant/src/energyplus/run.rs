@@ -242,10 +242,8 @@ impl Simulation {
 impl Drop for Simulation {
     fn drop(&mut self) {
         if self.thread.is_some() {
-            // Unblock the relay so the thread stops the engine and ends.
-            self.replies.close();
-            self.events.close();
-            let _ = self.thread.take().map(JoinHandle::join);
+            // Unblocks the relay, so the thread stops the engine and ends.
+            let _ = self.join();
         }
     }
 }
