@@ -1,0 +1,97 @@
+//! The project's figures, each written twice into a folder as `<stem>.png` and `<stem>.svg`.
+//!
+//! Plain data in, files out; this crate knows nothing of the bus:
+//! - [`epochs::draw`]: energy saving, comfort violations and reward over training epochs;
+//! - [`week::draw`]: one week of a run (outdoor, zone temperatures, comfort policy, energy,
+//!   reward), with [`week::from_steps_csv`] to read a run's `steps.csv`;
+//! - [`floor::draw`]: the floor plan, each zone coloured by its mean temperature;
+//! - [`compare::draw`]: energy saving and violations per controller.
+//!
+//! Text is drawn with DejaVu Sans, shipped in `fonts/` and compiled in, so no system font
+//! library is used. Temperatures come in °C and are shown in °F, the paper's unit.
+
+#[allow(dead_code)] // used by the figures, which follow
+mod canvas;
+
+use std::path::PathBuf;
+
+/// The comfort band of the `ON` policy, °F.
+pub const COMFORT_BAND_F: (f64, f64) = (71.0, 74.0);
+/// The relaxed comfort band used for the second violation figure, °F.
+pub const RELAXED_BAND_F: (f64, f64) = (68.0, 77.0);
+/// The safe band of the `OFF` policy, °F.
+pub const SAFE_BAND_F: (f64, f64) = (60.0, 90.0);
+
+/// °C to °F.
+pub fn c_to_f(c: f64) -> f64 {
+    c * 9.0 / 5.0 + 32.0
+}
+
+/// What went wrong making a figure; every message names the file it concerns.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// The output folder could not be made.
+    #[error("cannot create folder {path}: {source}")]
+    CreateDir {
+        /// The folder.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// An input file could not be read.
+    #[error("cannot read {path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// A CSV file has a missing column or a value that is not a number.
+    #[error("{path} line {line}, column {column}: {message}")]
+    Csv {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number (the header is line 1).
+        line: usize,
+        /// The column's header name.
+        column: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A request that cannot be met, e.g. a week with no rows in a file.
+    #[error("{path}: {message}")]
+    Invalid {
+        /// The file concerned.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// The data handed to a `draw` function cannot make the figure.
+    #[error("cannot draw {path}: {message}")]
+    Input {
+        /// The figure, as `<dir>/<stem>.{png,svg}`.
+        path: PathBuf,
+        /// What is wrong with the data.
+        message: String,
+    },
+    /// The drawing backend failed, e.g. the file could not be written.
+    #[error("cannot draw {path}: {message}")]
+    Draw {
+        /// The file being written.
+        path: PathBuf,
+        /// The backend's message.
+        message: String,
+    },
+}
+
+/// Result of this crate.
+pub type Result<T, E = ReportError> = std::result::Result<T, E>;
+
+/// The two files one figure was written to.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Written {
+    /// `<dir>/<stem>.png`
+    pub png: PathBuf,
+    /// `<dir>/<stem>.svg`
+    pub svg: PathBuf,
+}
