@@ -10,8 +10,10 @@
 //! Text is drawn with DejaVu Sans, shipped in `fonts/` and compiled in, so no system font
 //! library is used. Temperatures come in °C and are shown in °F, the paper's unit.
 
-#[allow(dead_code)] // used by the figures, which follow
+#[allow(dead_code)] // the week figure uses the rest
 mod canvas;
+pub mod compare;
+pub mod epochs;
 
 use std::path::PathBuf;
 
