@@ -10,12 +10,15 @@
 //! Text is drawn with DejaVu Sans, shipped in `fonts/` and compiled in, so no system font
 //! library is used. Temperatures come in °C and are shown in °F, the paper's unit.
 
-#[allow(dead_code)] // the week figure uses the rest
 mod canvas;
 pub mod compare;
 pub mod epochs;
+pub mod floor;
+pub mod week;
 
 use std::path::PathBuf;
+
+pub use week::{WeekSeries, mean_temperatures};
 
 /// The comfort band of the `ON` policy, °F.
 pub const COMFORT_BAND_F: (f64, f64) = (71.0, 74.0);
