@@ -12,6 +12,7 @@ use vavswarm_plant::energyplus::{self, Decision, Observation, Simulation};
 use vavswarm_plant::scenario::{MonthDay, RunPeriod, Scenario};
 
 use crate::baseline::schedule_actuation;
+use crate::nodes::cpu::ProcessCpu;
 use crate::output::{print_json, write_json};
 
 #[derive(Args)]
@@ -202,6 +203,45 @@ struct SwarmBench {
     round_trip_p50_us: f64,
     round_trip_p99_us: f64,
     goal_p50_us: f64,
+    /// What each process cost per control step (the launcher hosts the router).
+    cpu_per_step: Vec<NodeCost>,
+}
+
+/// One process's CPU time and context switches per control step.
+#[derive(Debug, Serialize)]
+struct NodeCost {
+    node: String,
+    cpu_us: f64,
+    switches: f64,
+}
+
+/// Each process's cost per step, from the `cpu/*.json` files the nodes left in `run_dir`,
+/// largest first; the total last.
+fn cpu_per_step(run_dir: &std::path::Path, steps: u64) -> Vec<NodeCost> {
+    let per_step = |x: f64| x / steps.max(1) as f64;
+    let mut costs: Vec<NodeCost> = std::fs::read_dir(run_dir.join("cpu"))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|entry| {
+            let path = entry.path();
+            let text = std::fs::read_to_string(&path).ok()?;
+            let cpu: ProcessCpu = serde_json::from_str(&text).ok()?;
+            Some(NodeCost {
+                node: path.file_stem()?.to_string_lossy().into_owned(),
+                cpu_us: per_step((cpu.user_s + cpu.system_s) * 1e6),
+                switches: per_step((cpu.voluntary_switches + cpu.involuntary_switches) as f64),
+            })
+        })
+        .collect();
+    costs.sort_by(|a, b| b.cpu_us.total_cmp(&a.cpu_us));
+    let total = NodeCost {
+        node: "all processes".into(),
+        cpu_us: costs.iter().map(|c| c.cpu_us).sum(),
+        switches: costs.iter().map(|c| c.switches).sum(),
+    };
+    costs.push(total);
+    costs
 }
 
 fn swarm(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
@@ -263,6 +303,7 @@ fn swarm(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
         round_trip_p50_us: plant["barrier_wait_p50_us"].as_f64().unwrap_or(f64::NAN),
         round_trip_p99_us: plant["barrier_wait_p99_us"].as_f64().unwrap_or(f64::NAN),
         goal_p50_us: 100.0,
+        cpu_per_step: cpu_per_step(&run_dir, alone.steps),
     };
     write_json(&out.join("bench-swarm.json"), &report)?;
     if json {
@@ -281,5 +322,15 @@ fn swarm(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
         "lock-step round trip: p50 {:.0} us, p99 {:.0} us (goal p50 <= {:.0} us); swarm goal <= {:.1}x",
         report.round_trip_p50_us, report.round_trip_p99_us, report.goal_p50_us, report.goal_ratio
     );
+    println!(
+        "{:<34} {:>9} {:>8}",
+        "per control step", "CPU us", "switches"
+    );
+    for cost in &report.cpu_per_step {
+        println!(
+            "{:<34} {:>9.0} {:>8.1}",
+            cost.node, cost.cpu_us, cost.switches
+        );
+    }
     Ok(())
 }

@@ -321,6 +321,8 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         std::thread::sleep(Duration::from_millis(20));
     };
     progress.finish_and_clear();
+    // The launcher hosts the router: its cost is the bus's.
+    crate::nodes::cpu::record(&run_dir, "launcher");
     if !completed {
         // The reason is in the plant's own words, at the end of its log.
         let log =

@@ -2,6 +2,7 @@
 //! over typed events handing each to the plain-Rust logic of `vavswarm-agents`.
 
 pub mod controller;
+pub mod cpu;
 pub mod plant;
 pub mod recorder;
 pub mod zone;
@@ -70,17 +71,31 @@ pub fn run(args: NodeArgs) -> Result<()> {
     exit_with_parent();
     let swarm = SwarmFile::load(&args.swarm)?;
     let run_dir = args.swarm.parent().map(PathBuf::from).unwrap_or_default();
-    match args.kind {
-        NodeKind::Plant => plant::run(&swarm, &run_dir, &args.endpoint),
+    let (name, outcome) = match args.kind {
+        NodeKind::Plant => (
+            "plant".to_string(),
+            plant::run(&swarm, &run_dir, &args.endpoint),
+        ),
         NodeKind::Zone => {
             let Some(zone) = args.zone else {
                 bail!("a zone node needs --zone <index>")
             };
-            zone::run(&swarm, zone, &args.endpoint)
+            (
+                format!("zone-{zone}"),
+                zone::run(&swarm, zone, &args.endpoint),
+            )
         }
-        NodeKind::Controller => controller::run(&swarm, &args.endpoint),
-        NodeKind::Recorder => recorder::run(&swarm, &run_dir, &args.endpoint),
-    }
+        NodeKind::Controller => (
+            "controller".to_string(),
+            controller::run(&swarm, &args.endpoint),
+        ),
+        NodeKind::Recorder => (
+            "recorder".to_string(),
+            recorder::run(&swarm, &run_dir, &args.endpoint),
+        ),
+    };
+    cpu::record(&run_dir, &name);
+    outcome
 }
 
 /// Joins the swarm's bus: the run id, the connection, and the channel its subscriptions
