@@ -180,7 +180,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         swarm.bus.port
     };
     let endpoint = format!("tcp/{}:{port}", swarm.bus.host);
-    let router = bus::start_router(&endpoint)?;
+    let router = bus::start_router(&endpoint, swarm.bus.low_latency)?;
     eprintln!(
         "vavswarm: run {run_id}, router on {endpoint}, run folder {}",
         run_dir.display()

@@ -1,10 +1,11 @@
 //! The swarm file: one declarative picture of a run (docs/swarm.md).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
+use vavswarm_agents::dqn::DqnConfig;
 use vavswarm_plant::scenario::Scenario;
 
 /// A whole swarm: the scenario, the bus, the nodes and their timeouts.
@@ -47,6 +48,15 @@ pub struct BusConfig {
     /// TCP port; 0 picks a free one.
     #[serde(default)]
     pub port: u16,
+    /// zenoh's low-latency transport: a put is written to the socket by the thread that
+    /// makes it, with no transmission task in between (a lock-step round was about a quarter
+    /// faster). Every session on the router must use the same setting, gateways included.
+    #[serde(default = "default_low_latency")]
+    pub low_latency: bool,
+}
+
+fn default_low_latency() -> bool {
+    true
 }
 
 fn default_host() -> String {
@@ -58,6 +68,7 @@ impl Default for BusConfig {
         BusConfig {
             host: default_host(),
             port: 0,
+            low_latency: default_low_latency(),
         }
     }
 }
@@ -197,11 +208,29 @@ impl Default for ZoneNodes {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerNode {
-    /// `schedule` (the building's own), or `none` (no controller: the zones fall back).
+    /// `schedule` (the building's own), `dqn` (the paper's deep Q-network), or `none` (no
+    /// controller: the zones fall back).
     #[serde(default = "default_controller")]
     pub kind: String,
     #[serde(default)]
     pub restart: Restart,
+    /// A checkpoint folder the controller starts from (resume training, or evaluate).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checkpoint: Option<PathBuf>,
+    /// Where the controller saves its checkpoint when the episode ends (learning
+    /// controllers; default `<run folder>/checkpoint`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub save_to: Option<PathBuf>,
+    /// The DQN's parameters (`kind = "dqn"`; every field has the paper's default).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dqn: Option<DqnConfig>,
+}
+
+impl ControllerNode {
+    /// The DQN's configuration: the given one or the defaults.
+    pub fn dqn_config(&self) -> DqnConfig {
+        self.dqn.clone().unwrap_or_default()
+    }
 }
 
 fn default_controller() -> String {
@@ -213,6 +242,9 @@ impl Default for ControllerNode {
         ControllerNode {
             kind: default_controller(),
             restart: Restart::default(),
+            checkpoint: None,
+            save_to: None,
+            dqn: None,
         }
     }
 }
@@ -226,7 +258,7 @@ pub struct RecorderNode {
 }
 
 /// Controller kinds this build knows.
-pub const CONTROLLERS: &[&str] = &["schedule", "none"];
+pub const CONTROLLERS: &[&str] = &["schedule", "dqn", "none"];
 
 impl SwarmFile {
     /// Reads and validates a swarm file.
@@ -265,6 +297,7 @@ impl SwarmFile {
                 CONTROLLERS.join(", ")
             );
         }
+        self.validate_controller()?;
         let t = &self.timeouts;
         if !(t.startup_s > 0.0 && t.startup_s.is_finite()) {
             bail!(
@@ -286,6 +319,49 @@ impl SwarmFile {
             bail!(
                 "bus.host: {:?}: the launcher starts its router on loopback only",
                 self.bus.host
+            );
+        }
+        Ok(())
+    }
+
+    fn validate_controller(&self) -> Result<()> {
+        let c = &self.controller;
+        if c.dqn.is_some() && c.kind != "dqn" {
+            bail!(
+                "controller.dqn is set but controller.kind is {:?}: set kind = \"dqn\" or remove the section",
+                c.kind
+            );
+        }
+        if let Some(dqn) = &c.dqn {
+            if dqn.zones != self.zones.count as usize {
+                bail!(
+                    "controller.dqn.zones: {} but zones.count is {}",
+                    dqn.zones,
+                    self.zones.count
+                );
+            }
+            dqn.reward
+                .validate()
+                .map_err(|e| anyhow::anyhow!("controller.dqn.reward: {e}"))?;
+            dqn.learner
+                .validate()
+                .map_err(|e| anyhow::anyhow!("controller.dqn.learner: {e}"))?;
+        }
+        if c.kind == "dqn" && self.zones.count as usize > 16 {
+            bail!(
+                "controller.kind = \"dqn\" picks one of 2^zones joint actions: {} zones is too many (at most 16)",
+                self.zones.count
+            );
+        }
+        if let Some(dir) = &c.checkpoint
+            && !dir
+                .join(vavswarm_agents::dqn::checkpoint::META_FILE)
+                .is_file()
+        {
+            bail!(
+                "controller.checkpoint: {} holds no checkpoint (no {})",
+                dir.display(),
+                vavswarm_agents::dqn::checkpoint::META_FILE
             );
         }
         Ok(())

@@ -275,6 +275,13 @@ fn foreign_run_ids_and_garbage_payloads_are_ignored_and_counted() {
     config
         .insert_json5("connect/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]"))
         .unwrap();
+    // The swarm's default transport, which docs/swarm.md tells outside sessions to match.
+    config
+        .insert_json5("transport/unicast/lowlatency", "true")
+        .unwrap();
+    config
+        .insert_json5("transport/unicast/qos/enabled", "false")
+        .unwrap();
     let session = zenoh::open(config).wait().unwrap();
     let keys = Keys::new(&run_id).unwrap();
     let stranger = ZoneSensors {
