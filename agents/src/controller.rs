@@ -65,8 +65,21 @@ pub trait Controller: Send {
     fn name(&self) -> &str;
     /// An episode begins.
     fn start_episode(&mut self, _episode: u32) {}
-    /// One decision per zone of `inputs.zones`, in the same order.
+    /// One decision per zone of `inputs.zones`, in the same order. Must return at once:
+    /// the whole swarm waits for it.
     fn decide(&mut self, inputs: &StepInputs) -> Vec<ZoneDecision>;
+    /// Work that can wait until the step's commands are out (learning): a node calls it
+    /// right after publishing them, so it runs while the plant simulates the step.
+    fn after_decision(&mut self) {}
+    /// What the controller wants on record about its run (counters, model size), as JSON.
+    fn report(&self) -> serde_json::Value {
+        serde_json::Value::Null
+    }
+    /// Saves what it learned into folder `dir` (a checkpoint); `Ok(false)` if it has nothing
+    /// to save.
+    fn save(&self, _dir: &std::path::Path) -> Result<bool, String> {
+        Ok(false)
+    }
 }
 
 /// The commands for one step: decision `i` goes to zone `i`, with `header`'s episode, step

@@ -8,6 +8,7 @@ mod launch;
 mod nodes;
 mod output;
 mod swarm;
+mod train;
 
 use std::path::PathBuf;
 
@@ -42,6 +43,12 @@ enum Command {
     /// Launch a swarm from its swarm file: a zenoh router, the plant, one process per zone, the
     /// controller and the recorder; prints the KPIs the recorder measured.
     Launch(launch::LaunchArgs),
+    /// Train the DQN on the live swarm: one launch per epoch, resumed from the last
+    /// checkpoint, with per-epoch KPIs and figures.
+    Train(train::TrainArgs),
+    /// The frozen greedy policy of a checkpoint against the building schedule, for a full run
+    /// period, on the training location and others.
+    Evaluate(train::EvaluateArgs),
     /// Benchmarks, measured as ratios against a baseline in the same run.
     Bench(bench::BenchArgs),
     /// One node of a swarm (started by `vavswarm launch`; see docs/swarm.md to run one by hand).
@@ -245,6 +252,8 @@ fn run(command: Command) -> Result<()> {
             }
         }
         Command::Bench(args) => bench::run(args),
+        Command::Train(args) => train::train(args),
+        Command::Evaluate(args) => train::evaluate(args),
         Command::Launch(args) => {
             if launch::run(args)? {
                 Ok(())

@@ -7,11 +7,14 @@
 //!    the one the previous action ran) and L_S = the policies switched by the previous action
 //!    against the policies of the state it was taken in;
 //! 3. picks the joint action ε-greedy from the current network at once (a forward pass);
-//! 4. when training, runs `gradient_steps_per_step` gradient steps ([`DqnController::learn`]).
+//! 4. when training, [`Controller::after_decision`] — which the controller node calls once
+//!    the step's commands are published — runs `gradient_steps_per_step` gradient steps
+//!    ([`DqnController::learn`]).
 //!
-//! Learning is synchronous in this first version, after the action is chosen, so the
-//! action never depends on the gradient step of its own control step; `learn` is the seam
-//! where it moves to its own thread later (the action path then reads a weight snapshot).
+//! So the action never waits for learning: the gradient steps of step k run while the
+//! swarm simulates step k (the controller node is idle then), and the action of step k+1
+//! comes from the network they leave. Keeping them in this order, rather than on a thread
+//! racing the action path, keeps a seeded run the same run every time.
 //!
 //! A step that cannot be used (wrong zone count, a NaN reading) repeats the last decision
 //! (all zones ON if there is none), stores nothing and breaks the transition chain.
@@ -232,13 +235,34 @@ impl Controller for DqnController {
         self.learner.replay_mut().mark_last_truncated();
     }
 
+    fn after_decision(&mut self) {
+        if self.config.training {
+            self.learn();
+        }
+    }
+
+    fn report(&self) -> serde_json::Value {
+        serde_json::json!({
+            "parameters": self.learner.online().parameter_count(),
+            "layer_sizes": self.learner.online().sizes(),
+            "training": self.config.training,
+            "gradient_steps": self.learner.updates(),
+            "epsilon": self.learner.epsilon(),
+            "replay_len": self.learner.replay().len(),
+            "stats": self.stats,
+        })
+    }
+
+    fn save(&self, dir: &std::path::Path) -> std::result::Result<bool, String> {
+        super::checkpoint::save(&self.learner, dir)
+            .map(|()| true)
+            .map_err(|e| e.to_string())
+    }
+
     fn decide(&mut self, inputs: &StepInputs) -> Vec<ZoneDecision> {
         self.stats.steps += 1;
         match self.try_decide(inputs) {
             Ok(decisions) => {
-                if self.config.training {
-                    self.learn();
-                }
                 self.last_decision = Some(decisions.clone());
                 decisions
             }
@@ -318,6 +342,7 @@ mod tests {
                 site: &site,
                 zones: &zones,
             });
+            c.after_decision();
         }
         let stats = c.stats();
         assert_eq!(stats.transitions, 1999);

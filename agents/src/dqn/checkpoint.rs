@@ -6,8 +6,10 @@
 //! - `learner.json`: [`CheckpointMeta`], the configuration, the counters (gradient steps,
 //!   exploring actions, Adam's step), ε and the RNG positions, written last.
 //!
-//! The replay buffer is not saved: a resumed learner refills it and waits for
-//! `learning_starts` transitions again before its next gradient step.
+//! - `replay.safetensors`: the replay buffer's transitions, oldest first (`states`,
+//!   `next_states`, `actions`, `rewards`, `flags` = terminal + 2·truncated), so training
+//!   resumed in the next epoch's run samples the memory the last one ended with. A
+//!   checkpoint without it resumes with an empty buffer.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -16,6 +18,7 @@ use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
 use super::learner::{Learner, LearnerConfig};
+use super::replay::{ReplayBuffer, Transition};
 use super::{DqnError, Result};
 
 /// Version of the checkpoint layout.
@@ -28,6 +31,8 @@ pub const ONLINE_FILE: &str = "online.safetensors";
 pub const TARGET_FILE: &str = "target.safetensors";
 /// Adam's moments' file.
 pub const ADAM_FILE: &str = "adam.safetensors";
+/// The replay buffer's file.
+pub const REPLAY_FILE: &str = "replay.safetensors";
 
 /// What `learner.json` holds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -74,6 +79,7 @@ pub fn save(learner: &Learner, dir: &Path) -> Result<()> {
         moments.insert(format!("v.{name}"), v.as_tensor().clone());
     }
     candle_core::safetensors::save(&moments, dir.join(ADAM_FILE))?;
+    save_replay(learner.replay(), &dir.join(REPLAY_FILE))?;
     let (explore_pos, replay_pos) = learner.rng_positions();
     let meta = CheckpointMeta {
         format_version: FORMAT_VERSION,
@@ -90,6 +96,72 @@ pub fn save(learner: &Learner, dir: &Path) -> Result<()> {
     let path = dir.join(META_FILE);
     let json = serde_json::to_string_pretty(&meta)?;
     std::fs::write(&path, json).map_err(io_err(&path))?;
+    Ok(())
+}
+
+/// The buffer's transitions, oldest first, as the tensors of [`REPLAY_FILE`].
+fn save_replay(replay: &ReplayBuffer, path: &Path) -> Result<()> {
+    let (mut states, mut next_states, mut actions, mut rewards, mut flags) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for age in (0..replay.len()).rev() {
+        let Some(t) = replay.recent(age) else {
+            continue;
+        };
+        states.extend_from_slice(&t.state);
+        next_states.extend_from_slice(&t.next_state);
+        actions.push(t.action as u32);
+        rewards.push(t.reward);
+        flags.push(u8::from(t.terminal) + 2 * u8::from(t.truncated));
+    }
+    let rows = actions.len();
+    let dim = replay.dim();
+    let device = Device::Cpu;
+    let tensors: HashMap<String, Tensor> = [
+        ("states", Tensor::from_vec(states, (rows, dim), &device)?),
+        (
+            "next_states",
+            Tensor::from_vec(next_states, (rows, dim), &device)?,
+        ),
+        ("actions", Tensor::from_vec(actions, rows, &device)?),
+        ("rewards", Tensor::from_vec(rewards, rows, &device)?),
+        ("flags", Tensor::from_vec(flags, rows, &device)?),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect();
+    candle_core::safetensors::save(&tensors, path)?;
+    Ok(())
+}
+
+/// Pushes the transitions of a [`REPLAY_FILE`] into `replay`, oldest first.
+fn load_replay(replay: &mut ReplayBuffer, path: &Path) -> Result<()> {
+    let tensors = candle_core::safetensors::load(path, &Device::Cpu)?;
+    let get = |name: &str| {
+        tensors
+            .get(name)
+            .ok_or_else(|| DqnError::Config(format!("{REPLAY_FILE} has no {name}")))
+    };
+    let states = get("states")?.to_vec2::<f32>()?;
+    let next_states = get("next_states")?.to_vec2::<f32>()?;
+    let actions = get("actions")?.to_vec1::<u32>()?;
+    let rewards = get("rewards")?.to_vec1::<f32>()?;
+    let flags = get("flags")?.to_vec1::<u8>()?;
+    let rows = actions.len();
+    if [states.len(), next_states.len(), rewards.len(), flags.len()] != [rows; 4] {
+        return Err(DqnError::Config(format!(
+            "{REPLAY_FILE}: its tensors have different lengths"
+        )));
+    }
+    for i in 0..rows {
+        replay.push(&Transition {
+            state: states[i].clone(),
+            action: actions[i] as usize,
+            reward: rewards[i],
+            next_state: next_states[i].clone(),
+            terminal: flags[i] & 1 != 0,
+            truncated: flags[i] & 2 != 0,
+        })?;
+    }
     Ok(())
 }
 
@@ -149,6 +221,10 @@ pub fn load(dir: &Path) -> Result<Learner> {
             }
         }
     }
+    let replay = dir.join(REPLAY_FILE);
+    if replay.exists() {
+        load_replay(learner.replay_mut(), &replay)?;
+    }
     learner.restore_counters(meta.updates, meta.explore_steps, meta.adam_step);
     learner.set_rng_positions(explore_pos, replay_pos);
     Ok(learner)
@@ -157,7 +233,6 @@ pub fn load(dir: &Path) -> Result<Learner> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dqn::replay::Transition;
 
     fn small_config() -> LearnerConfig {
         LearnerConfig {
@@ -201,12 +276,14 @@ mod tests {
             b.target().flat_weights().unwrap()
         );
         assert_eq!(b.updates(), 10);
+        assert_eq!(b.replay().len(), 40);
+        for age in [0, 17, 39] {
+            assert_eq!(b.replay().recent(age), a.replay().recent(age));
+        }
         assert_eq!(read_meta(dir.path()).unwrap().config, small_config());
 
         // Same replay contents and RNG positions: the next steps agree too.
-        feed(&mut b, 40);
         let mut a2 = load(dir.path()).unwrap();
-        feed(&mut a2, 40);
         for _ in 0..3 {
             assert_eq!(a2.train_step().unwrap(), b.train_step().unwrap());
         }

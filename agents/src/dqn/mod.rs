@@ -18,6 +18,8 @@
 
 #![warn(missing_docs)]
 
+pub use agent::{DqnConfig, DqnController};
+
 pub mod action;
 pub mod agent;
 pub mod checkpoint;

@@ -101,6 +101,11 @@ impl ReplayBuffer {
         self.capacity
     }
 
+    /// Values per state.
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
     /// Adds a transition, overwriting the oldest when full. Refuses states of the wrong size
     /// and non-finite values.
     pub fn push(&mut self, t: &Transition) -> Result<()> {

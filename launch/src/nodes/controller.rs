@@ -6,27 +6,93 @@
 use std::sync::mpsc::RecvTimeoutError;
 use std::time::{Duration, Instant};
 
-use anyhow::{Result, bail};
+use std::path::Path;
+
+use anyhow::{Context, Result, anyhow, bail};
 use vavswarm_agents::controller::{
     Controller, ScheduleController, StepCollector, StepInputs, commands,
 };
+use vavswarm_agents::dqn::{DqnController, checkpoint};
 use vavswarm_proto::Topic;
 use vavswarm_proto::v1::episode_control::Kind;
 
 use crate::bus::Incoming;
+use crate::output::write_json;
 use crate::swarm::SwarmFile;
 
 const IDLE_EXIT: Duration = Duration::from_secs(600);
 
-fn controller_of(kind: &str) -> Result<Box<dyn Controller>> {
-    match kind {
+/// The controller the swarm file asks for, from its checkpoint if it names one.
+fn controller_of(swarm: &SwarmFile) -> Result<Box<dyn Controller>> {
+    let node = &swarm.controller;
+    match node.kind.as_str() {
         "schedule" => Ok(Box::new(ScheduleController::default())),
+        "dqn" => {
+            let config = node.dqn_config();
+            let controller = match &node.checkpoint {
+                Some(dir) => {
+                    let learner = checkpoint::load(dir).with_context(|| {
+                        format!("cannot load the DQN checkpoint in {}", dir.display())
+                    })?;
+                    tracing::info!(
+                        checkpoint = %dir.display(),
+                        gradient_steps = learner.updates(),
+                        "DQN resumed"
+                    );
+                    DqnController::with_learner(config, learner)?
+                }
+                None => DqnController::new(config)?,
+            };
+            Ok(Box::new(controller))
+        }
         other => bail!("controller.kind {other:?} has no controller node"),
     }
 }
 
-pub fn run(swarm: &SwarmFile, endpoint: &str) -> Result<()> {
-    let mut controller = controller_of(&swarm.controller.kind)?;
+/// Time spent per step, µs: median and 99th percentile.
+fn quantiles_us(samples: &mut [f64]) -> serde_json::Value {
+    samples.sort_by(f64::total_cmp);
+    let at = |q: f64| {
+        samples
+            .get(((samples.len().max(1) - 1) as f64 * q).round() as usize)
+            .copied()
+    };
+    serde_json::json!({ "p50": at(0.5), "p99": at(0.99), "steps": samples.len() })
+}
+
+/// When the episode ends: the checkpoint (learning controllers) and `controller.json`.
+fn finish(
+    swarm: &SwarmFile,
+    run_dir: &Path,
+    controller: &dyn Controller,
+    decide_us: &mut [f64],
+    learn_us: &mut [f64],
+) -> Result<()> {
+    let save_to = swarm
+        .controller
+        .save_to
+        .clone()
+        .unwrap_or_else(|| run_dir.join("checkpoint"));
+    let saved = controller
+        .save(&save_to)
+        .map_err(|e| anyhow!("cannot save the checkpoint to {}: {e}", save_to.display()))?;
+    if saved {
+        tracing::info!(checkpoint = %save_to.display(), "checkpoint saved");
+    }
+    let report = serde_json::json!({
+        "kind": swarm.controller.kind,
+        "name": controller.name(),
+        "checkpoint": saved.then_some(save_to),
+        "started_from": swarm.controller.checkpoint,
+        "decide_us": quantiles_us(decide_us),
+        "after_decision_us": quantiles_us(learn_us),
+        "controller": controller.report(),
+    });
+    write_json(&run_dir.join("controller.json"), &report)
+}
+
+pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
+    let mut controller = controller_of(swarm)?;
     let (run_id, mut bus, tx, events) = super::join(swarm, endpoint)?;
     bus.subscribe(&bus.keys.key(&Topic::Site), tx.clone())?;
     bus.subscribe(&bus.keys.all_zones("state"), tx.clone())?;
@@ -38,6 +104,7 @@ pub fn run(swarm: &SwarmFile, endpoint: &str) -> Result<()> {
     let patience = swarm.timeouts.command() / 2;
     let mut oldest_open: Option<(u64, Instant)> = None;
     let mut last_heard = Instant::now();
+    let (mut decide_us, mut learn_us) = (Vec::new(), Vec::new());
     loop {
         let wait = oldest_open
             .map(|(_, since)| (since + patience).saturating_duration_since(Instant::now()))
@@ -67,7 +134,15 @@ pub fn run(swarm: &SwarmFile, endpoint: &str) -> Result<()> {
                     controller.start_episode(e.header.map(|h| h.episode).unwrap_or(0));
                     None
                 }
-                Kind::Stop => return Ok(()),
+                Kind::Stop => {
+                    return finish(
+                        swarm,
+                        run_dir,
+                        controller.as_ref(),
+                        &mut decide_us,
+                        &mut learn_us,
+                    );
+                }
                 // A stop request is the plant's to act on; its STOP follows.
                 Kind::Reset | Kind::Unspecified => None,
             },
@@ -86,6 +161,7 @@ pub fn run(swarm: &SwarmFile, endpoint: &str) -> Result<()> {
         };
         if let Some((site, states)) = complete {
             let head = site.header.clone().unwrap_or_default();
+            let started = Instant::now();
             let decisions = controller.decide(&StepInputs {
                 site: &site,
                 zones: &states,
@@ -93,6 +169,11 @@ pub fn run(swarm: &SwarmFile, endpoint: &str) -> Result<()> {
             for command in commands(&run_id, &head, &decisions, controller.name()) {
                 bus.put(&Topic::ZoneCommand(command.zone), &command)?;
             }
+            let published = Instant::now();
+            // The commands are out: learn while the swarm simulates the step.
+            controller.after_decision();
+            decide_us.push((published - started).as_secs_f64() * 1e6);
+            learn_us.push(published.elapsed().as_secs_f64() * 1e6);
             oldest_open = None;
         }
     }

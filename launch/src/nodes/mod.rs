@@ -87,7 +87,7 @@ pub fn run(args: NodeArgs) -> Result<()> {
         }
         NodeKind::Controller => (
             "controller".to_string(),
-            controller::run(&swarm, &args.endpoint),
+            controller::run(&swarm, &run_dir, &args.endpoint),
         ),
         NodeKind::Recorder => (
             "recorder".to_string(),
@@ -109,7 +109,7 @@ pub fn join(
         .clone()
         .context("the swarm file has no run id")?;
     let (tx, events) = std::sync::mpsc::channel();
-    let bus = Bus::connect(endpoint, &run_id)?;
+    let bus = Bus::connect(endpoint, &run_id, swarm.bus.low_latency)?;
     Ok((run_id, bus, tx, events))
 }
 

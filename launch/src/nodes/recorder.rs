@@ -8,11 +8,13 @@ use std::sync::mpsc::RecvTimeoutError;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
+use vavswarm_agents::band::c_to_f;
+use vavswarm_agents::dqn::reward::{RewardConfig, RewardInputs, reward_terms};
 use vavswarm_agents::recorder::{KpiConfig, Kpis};
 use vavswarm_plant::model::FloorPlan;
 use vavswarm_proto::Topic;
-use vavswarm_proto::v1::StepRecord;
 use vavswarm_proto::v1::episode_control::Kind;
+use vavswarm_proto::v1::{ComfortPolicy, StepRecord};
 
 use crate::bus::Incoming;
 use crate::output::write_json;
@@ -22,7 +24,65 @@ const IDLE_EXIT: Duration = Duration::from_secs(600);
 /// After the plant says the episode is over, records still in flight get this long.
 const DRAIN: Duration = Duration::from_secs(3);
 
-fn csv_row(w: &mut impl Write, r: &StepRecord) -> std::io::Result<()> {
+/// The paper's reward terms on what a step record shows (its zones' readings, its working
+/// hours, its own energy, and the comfort policies it switched against the record before), so
+/// every controller's run — the schedule's too — gets the same per-step figure of merit.
+struct StepReward {
+    config: RewardConfig,
+    /// Each zone's last ON/OFF policy (true = ON); `None` before one is seen.
+    previous: Vec<Option<bool>>,
+}
+
+impl StepReward {
+    fn new(config: RewardConfig) -> Self {
+        StepReward {
+            config,
+            previous: Vec::new(),
+        }
+    }
+
+    /// R = −(L_T + L_H + L_E + L_S) of the record. A zone without an ON/OFF policy (set
+    /// points, schedule fallback) switched nothing.
+    fn of(&mut self, r: &StepRecord) -> f64 {
+        let on = |policy: i32| match ComfortPolicy::try_from(policy) {
+            Ok(ComfortPolicy::On) => Some(true),
+            Ok(ComfortPolicy::Off) => Some(false),
+            _ => None,
+        };
+        self.previous.resize(r.zones.len(), None);
+        let now: Vec<Option<bool>> = r.zones.iter().map(|z| on(z.policy)).collect();
+        let policies: Vec<bool> = now.iter().map(|p| p.unwrap_or(false)).collect();
+        let previous: Vec<bool> = now
+            .iter()
+            .zip(&self.previous)
+            .map(|(now, before)| match (now, before) {
+                (Some(_), Some(b)) => *b,
+                (n, _) => n.unwrap_or(false),
+            })
+            .collect();
+        let temperatures_f: Vec<f64> = r.zones.iter().map(|z| c_to_f(z.temperature_c)).collect();
+        let humidities_pct: Vec<f64> = r.zones.iter().map(|z| z.rh_pct).collect();
+        let terms = reward_terms(
+            &self.config,
+            &RewardInputs {
+                working_hours: r.working_hours,
+                temperatures_f: &temperatures_f,
+                humidities_pct: &humidities_pct,
+                energy_j: r.hvac_energy_j,
+                previous_policies: &previous,
+                policies: &policies,
+            },
+        );
+        for (slot, now) in self.previous.iter_mut().zip(now) {
+            if now.is_some() {
+                *slot = now;
+            }
+        }
+        terms.reward()
+    }
+}
+
+fn csv_row(w: &mut impl Write, r: &StepRecord, reward: f64) -> std::io::Result<()> {
     let (step, hours) = r
         .header
         .as_ref()
@@ -46,7 +106,7 @@ fn csv_row(w: &mut impl Write, r: &StepRecord) -> std::io::Result<()> {
             z.missed as u8
         )?;
     }
-    writeln!(w)
+    writeln!(w, ",{reward:.4}")
 }
 
 /// The KPI settings of the swarm's building.
@@ -97,7 +157,10 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
             header.push_str(&format!(",zone{i}_{f}"));
         }
     }
+    header.push_str(",reward");
     writeln!(csv, "{header}")?;
+    let mut step_reward = StepReward::new(swarm.controller.dqn_config().reward);
+    let (mut reward_sum, mut reward_steps) = (0.0, 0u64);
 
     let mut kpis = Kpis::new(&run_id, kpi_config(swarm));
     // Each zone agent's dropped-message count, as its last record carried it.
@@ -132,7 +195,12 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
             Incoming::Record(record) => {
                 let fresh = kpis.add(&record); // duplicates and strangers are counted, not written
                 if fresh {
-                    csv_row(&mut csv, &record)?;
+                    let reward = step_reward.of(&record);
+                    if reward.is_finite() {
+                        reward_sum += reward;
+                        reward_steps += 1;
+                    }
+                    csv_row(&mut csv, &record, reward)?;
                     for (slot, zone) in dropped.iter_mut().zip(&record.zones) {
                         *slot = (*slot).max(zone.dropped);
                     }
@@ -151,6 +219,11 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
     let summary = serde_json::json!({
         "run_id": run_id,
         "kpis": kpis.summary(),
+        "reward": {
+            "mean_per_step": reward_sum / reward_steps.max(1) as f64,
+            "sum": reward_sum,
+            "steps": reward_steps,
+        },
         "dropped_messages": { "by_zone_agents": dropped_by_zones, "undecodable_at_recorder": undecodable },
     });
     write_json(&run_dir.join("summary.json"), &summary)?;

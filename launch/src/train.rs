@@ -1,0 +1,455 @@
+//! `vavswarm train` and `vavswarm evaluate`: the DQN learning on the live swarm, one launch
+//! per epoch (a full run period each, resumed from the last epoch's checkpoint), then the
+//! frozen greedy policy against the building schedule, measured in the same harness.
+//!
+//! Layout of a training folder:
+//! - `baseline/`: the schedule's run of the same scenario (the saving is against it);
+//! - `epoch-<n>/`: one launch each (steps.csv, summary.json, controller.json,
+//!   `checkpoint/`, `figures/`); an epoch with a summary and a checkpoint is done, so
+//!   running `train` again resumes after the last one;
+//! - `epochs.csv`, `epochs.json`, `figures/epochs.{png,svg}`.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use serde::Serialize;
+use vavswarm_agents::dqn::checkpoint;
+use vavswarm_plant::model::FloorPlan;
+use vavswarm_plant::scenario::MonthDay;
+use vavswarm_report::{epochs, floor, week};
+
+use crate::output::write_json;
+use crate::swarm::SwarmFile;
+
+#[derive(Args, Debug)]
+pub struct TrainArgs {
+    /// The swarm file: scenario, bus, timeouts, and `[controller.dqn]` for the DQN's
+    /// parameters (the controller kind is set to dqn).
+    pub swarm: PathBuf,
+    /// Epochs, each one full run period of the scenario.
+    #[arg(long, default_value_t = 5)]
+    pub epochs: u32,
+    /// The training folder (default: runs/<name>-train).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// First day of the week shown in each run's monitor figure (MM-DD; default: the
+    /// second week of the run period).
+    #[arg(long)]
+    pub week: Option<MonthDay>,
+    /// Copy the nodes' output to the console.
+    #[arg(long)]
+    pub verbose_nodes: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct EvaluateArgs {
+    /// The swarm file of the training (its scenario is the training scenario).
+    pub swarm: PathBuf,
+    /// The checkpoint to evaluate (a folder with learner.json), e.g. runs/x-train/epoch-5/checkpoint.
+    #[arg(long)]
+    pub checkpoint: PathBuf,
+    /// Locations to evaluate on, comma-separated; the swarm file's own comes first if missing.
+    #[arg(long, value_delimiter = ',', default_value = "greenville,phoenix")]
+    pub locations: Vec<String>,
+    /// The evaluation folder (default: <checkpoint's epoch folder>/../evaluation).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[arg(long)]
+    pub week: Option<MonthDay>,
+    #[arg(long)]
+    pub verbose_nodes: bool,
+}
+
+/// What one launch measured (from its summary.json and controller.json).
+#[derive(Debug, Clone, Serialize)]
+pub struct RunFigures {
+    pub run_folder: PathBuf,
+    pub hvac_mj: f64,
+    pub saving_pct: Option<f64>,
+    pub temperature_violation_pct: f64,
+    pub temperature_violation_relaxed_pct: f64,
+    pub humidity_violation_pct: f64,
+    pub signal_changes: u64,
+    pub discomfort_kh: f64,
+    pub mean_reward: f64,
+    pub missed_zone_steps: u64,
+    pub steps: u64,
+    pub seconds: f64,
+    /// The controller's parameter count (learning controllers).
+    pub parameters: Option<u64>,
+}
+
+fn read_json(path: &Path) -> Result<serde_json::Value> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))
+}
+
+impl RunFigures {
+    /// The figures of the run in `dir`, its saving against the baseline energy `baseline_mj`.
+    fn read(dir: &Path, baseline_mj: Option<f64>, seconds: f64) -> Result<RunFigures> {
+        let summary = read_json(&dir.join("summary.json"))?;
+        let e = &summary["kpis"]["episodes"][0];
+        let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+        let hvac_mj = f(&e["energy"]["hvac_mj"]);
+        let parameters = read_json(&dir.join("controller.json"))
+            .ok()
+            .and_then(|c| c["controller"]["parameters"].as_u64());
+        Ok(RunFigures {
+            run_folder: dir.to_path_buf(),
+            hvac_mj,
+            saving_pct: baseline_mj.map(|b| vavswarm_agents::recorder::saving_pct(hvac_mj, b)),
+            temperature_violation_pct: f(&e["comfort"]["violation_pct"]),
+            temperature_violation_relaxed_pct: f(&e["relaxed"]["violation_pct"]),
+            humidity_violation_pct: f(&e["humidity_violation_pct"]),
+            signal_changes: e["signal_changes"].as_u64().unwrap_or(0),
+            discomfort_kh: f(&e["discomfort_kh"]),
+            mean_reward: f(&summary["reward"]["mean_per_step"]),
+            missed_zone_steps: e["missed_zone_steps"].as_u64().unwrap_or(0),
+            steps: e["steps"].as_u64().unwrap_or(0),
+            seconds,
+            parameters,
+        })
+    }
+}
+
+/// Runs `swarm` as a child `vavswarm launch` into `dir` (which must not hold a run yet);
+/// returns its wall time. The child's progress bar shows on this terminal.
+fn launch(swarm: &SwarmFile, dir: &Path, verbose_nodes: bool) -> Result<f64> {
+    if dir.exists() {
+        // A run that did not finish: start it again from scratch.
+        std::fs::remove_dir_all(dir)
+            .with_context(|| format!("cannot clear the unfinished run {}", dir.display()))?;
+    }
+    let parent = dir.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent)?;
+    let input = parent.join(format!(
+        "{}.toml",
+        dir.file_name().unwrap_or_default().to_string_lossy()
+    ));
+    std::fs::write(&input, toml::to_string_pretty(swarm)?)
+        .with_context(|| format!("cannot write {}", input.display()))?;
+    let mut command = Command::new(std::env::current_exe()?);
+    command.arg("launch").arg("--out").arg(dir);
+    if !verbose_nodes {
+        command.arg("--quiet");
+    }
+    let started = Instant::now();
+    let output = command
+        .arg(&input)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .output()
+        .context("cannot start vavswarm launch")?;
+    let seconds = started.elapsed().as_secs_f64();
+    // The launch's own KPI table, kept beside the run.
+    let _ = std::fs::write(dir.join("launch.txt"), &output.stdout);
+    if !output.status.success() {
+        bail!(
+            "the run in {} did not complete ({}); see its logs/ folder",
+            dir.display(),
+            output.status
+        );
+    }
+    Ok(seconds)
+}
+
+/// The week of the monitor figure: `week` or the run period's second week (its first if the
+/// period is shorter), clipped to the run period.
+fn week_of(swarm: &SwarmFile, week: Option<MonthDay>) -> (u32, u32) {
+    let period = &swarm.scenario.run_period;
+    let (begin, days) = (period.begin.day_of_year(), period.days());
+    let first = match week {
+        Some(d) => d.day_of_year(),
+        None if days >= 14 => begin + 7,
+        None => begin,
+    };
+    let first = first.clamp(begin, begin + days.saturating_sub(1));
+    (first, 7.min(begin + days - first))
+}
+
+/// The monitor week and the floor map of a run, into `<dir>/figures`. A figure that cannot
+/// be drawn is reported, not fatal: the run's numbers stand without it.
+fn draw_run_figures(swarm: &SwarmFile, dir: &Path, week: Option<MonthDay>, title: &str) {
+    let figures = dir.join("figures");
+    let plan = FloorPlan::builtin(&swarm.scenario.plan)
+        .or_else(|_| FloorPlan::load(&swarm.scenario.plan))
+        .ok();
+    let names: Vec<String> = match &plan {
+        Some(p) => p.zones.iter().map(|z| z.name.clone()).collect(),
+        None => (0..swarm.zones.count)
+            .map(|i| format!("zone {i}"))
+            .collect(),
+    };
+    let (first, days) = week_of(swarm, week);
+    let drawn = week::from_steps_csv(&dir.join("steps.csv"), first, days, &names)
+        .map_err(anyhow::Error::from)
+        .and_then(|mut series| {
+            series.start_label = format!("{title}, from day {first}");
+            week::draw(&figures, "week", &series)?;
+            Ok(series)
+        });
+    match drawn {
+        Ok(series) => {
+            if let Some(plan) = &plan {
+                let means = vavswarm_report::mean_temperatures(&series, true);
+                if let Err(e) = floor::draw(
+                    &figures,
+                    "floor",
+                    plan,
+                    &means,
+                    &format!(
+                        "{title}: mean zone temperature in working hours, days {first}-{}",
+                        first + days - 1
+                    ),
+                ) {
+                    eprintln!("vavswarm: no floor figure for {}: {e}", dir.display());
+                }
+            }
+        }
+        Err(e) => eprintln!("vavswarm: no week figure for {}: {e:#}", dir.display()),
+    }
+}
+
+/// The schedule's run of `swarm`'s scenario in `dir`, reused when it is already there.
+fn baseline(swarm: &SwarmFile, dir: &Path, verbose_nodes: bool) -> Result<f64> {
+    let summary = dir.join("summary.json");
+    if !summary.exists() {
+        eprintln!("vavswarm: baseline: the building schedule on the same scenario");
+        let mut base = swarm.clone();
+        base.name = format!("{}-baseline", swarm.name);
+        base.run_id = None;
+        base.controller = crate::swarm::ControllerNode::default();
+        launch(&base, dir, verbose_nodes)?;
+    }
+    RunFigures::read(dir, None, 0.0)
+        .map(|f| f.hvac_mj)
+        .with_context(|| format!("the baseline run in {} has no energy figure", dir.display()))
+}
+
+fn dqn_swarm(file: &Path) -> Result<SwarmFile> {
+    let mut swarm = SwarmFile::load(file)?;
+    if swarm.controller.kind != "dqn" && swarm.controller.kind != "schedule" {
+        bail!(
+            "{}: controller.kind is {:?}; train runs the DQN (kind = \"dqn\")",
+            file.display(),
+            swarm.controller.kind
+        );
+    }
+    swarm.controller.kind = "dqn".into();
+    swarm.run_id = None;
+    Ok(swarm)
+}
+
+fn absolute(path: &Path) -> Result<PathBuf> {
+    std::path::absolute(path).with_context(|| format!("bad path {}", path.display()))
+}
+
+pub fn train(args: TrainArgs) -> Result<()> {
+    if args.epochs == 0 {
+        bail!("--epochs must be at least 1");
+    }
+    let template = dqn_swarm(&args.swarm)?;
+    let out = absolute(
+        &args
+            .out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-train", template.name))),
+    )?;
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let baseline_mj = baseline(&template, &out.join("baseline"), args.verbose_nodes)?;
+    eprintln!(
+        "vavswarm: training {} epochs into {} (baseline {:.0} MJ)",
+        args.epochs,
+        out.display(),
+        baseline_mj
+    );
+
+    let mut history: Vec<RunFigures> = Vec::new();
+    let mut previous: Option<PathBuf> = template.controller.checkpoint.clone();
+    for epoch in 1..=args.epochs {
+        let dir = out.join(format!("epoch-{epoch}"));
+        let done = dir.join("summary.json").exists()
+            && dir.join("checkpoint").join(checkpoint::META_FILE).exists();
+        let seconds = if done {
+            eprintln!("vavswarm: epoch {epoch} is already done; resuming after it");
+            read_json(&dir.join("epoch.json"))
+                .ok()
+                .and_then(|v| v["seconds"].as_f64())
+                .unwrap_or(f64::NAN)
+        } else {
+            let mut swarm = template.clone();
+            swarm.name = format!("{}-e{epoch}", template.name);
+            let mut dqn = swarm.controller.dqn_config();
+            dqn.training = true;
+            swarm.controller.dqn = Some(dqn);
+            swarm.controller.checkpoint = previous.clone();
+            swarm.controller.save_to = None;
+            eprintln!("vavswarm: epoch {epoch}/{}", args.epochs);
+            launch(&swarm, &dir, args.verbose_nodes)?
+        };
+        let figures = RunFigures::read(&dir, Some(baseline_mj), seconds)?;
+        write_json(&dir.join("epoch.json"), &figures)?;
+        println!(
+            "epoch {epoch}: saving {:.2} %, outside 71-74 F {:.2} %, outside 68-77 F {:.2} %, humidity {:.2} %, reward {:.3}/step, {:.0} s",
+            figures.saving_pct.unwrap_or(f64::NAN),
+            figures.temperature_violation_pct,
+            figures.temperature_violation_relaxed_pct,
+            figures.humidity_violation_pct,
+            figures.mean_reward,
+            seconds
+        );
+        draw_run_figures(&template, &dir, args.week, &format!("epoch {epoch}"));
+        history.push(figures);
+        previous = Some(dir.join("checkpoint"));
+        write_history(&out, &history)?;
+    }
+    println!(
+        "trained: {} (checkpoint of the last epoch: {})",
+        out.display(),
+        previous
+            .map(|p| p.display().to_string())
+            .unwrap_or_default()
+    );
+    Ok(())
+}
+
+/// `epochs.csv`, `epochs.json` and the epochs figure of a training folder.
+fn write_history(out: &Path, history: &[RunFigures]) -> Result<()> {
+    write_json(&out.join("epochs.json"), &history)?;
+    let mut csv = String::from(
+        "epoch,hvac_mj,saving_pct,violation_pct,violation_relaxed_pct,humidity_violation_pct,signal_changes,mean_reward,seconds\n",
+    );
+    for (i, f) in history.iter().enumerate() {
+        csv.push_str(&format!(
+            "{},{:.1},{:.3},{:.3},{:.3},{:.3},{},{:.4},{:.1}\n",
+            i + 1,
+            f.hvac_mj,
+            f.saving_pct.unwrap_or(f64::NAN),
+            f.temperature_violation_pct,
+            f.temperature_violation_relaxed_pct,
+            f.humidity_violation_pct,
+            f.signal_changes,
+            f.mean_reward,
+            f.seconds
+        ));
+    }
+    std::fs::write(out.join("epochs.csv"), csv)?;
+    let points: Vec<epochs::EpochPoint> = history
+        .iter()
+        .enumerate()
+        .map(|(i, f)| epochs::EpochPoint {
+            epoch: i as u32 + 1,
+            energy_saving_pct: f.saving_pct.unwrap_or(f64::NAN),
+            temperature_violation_pct: f.temperature_violation_pct,
+            temperature_violation_relaxed_pct: f.temperature_violation_relaxed_pct,
+            humidity_violation_pct: f.humidity_violation_pct,
+            mean_reward: Some(f.mean_reward),
+            evaluation: false,
+        })
+        .collect();
+    if let Err(e) = epochs::draw(&out.join("figures"), "epochs", &points) {
+        eprintln!("vavswarm: no epochs figure: {e}");
+    }
+    Ok(())
+}
+
+/// One row of the evaluation table.
+#[derive(Debug, Serialize)]
+struct EvaluationRow {
+    location: String,
+    baseline: RunFigures,
+    dqn: RunFigures,
+}
+
+pub fn evaluate(args: EvaluateArgs) -> Result<()> {
+    let template = dqn_swarm(&args.swarm)?;
+    let checkpoint_dir = absolute(&args.checkpoint)?;
+    let meta = checkpoint::read_meta(&checkpoint_dir)
+        .with_context(|| format!("{} holds no DQN checkpoint", checkpoint_dir.display()))?;
+    let out = absolute(&args.out.clone().unwrap_or_else(|| {
+        checkpoint_dir
+            .parent()
+            .and_then(Path::parent)
+            .unwrap_or(Path::new("runs"))
+            .join("evaluation")
+    }))?;
+    let mut locations = args.locations.clone();
+    if !locations.contains(&template.scenario.location) {
+        locations.insert(0, template.scenario.location.clone());
+    }
+    eprintln!(
+        "vavswarm: evaluating the frozen policy of {} ({} gradient steps) on {} into {}",
+        checkpoint_dir.display(),
+        meta.updates,
+        locations.join(", "),
+        out.display()
+    );
+    let mut rows = Vec::new();
+    for location in &locations {
+        let mut swarm = template.clone();
+        swarm.scenario.location = location.clone();
+        swarm.scenario.validate()?;
+        let here = out.join(location.replace(['/', '\\', '.'], "_"));
+        let baseline_mj = baseline(&swarm, &here.join("baseline"), args.verbose_nodes)?;
+        let base = RunFigures::read(&here.join("baseline"), Some(baseline_mj), f64::NAN)?;
+        let dir = here.join("dqn");
+        let seconds = if dir.join("summary.json").exists() {
+            f64::NAN
+        } else {
+            swarm.name = format!("{}-eval", template.name);
+            let mut dqn = swarm.controller.dqn_config();
+            dqn.training = false;
+            swarm.controller.dqn = Some(dqn);
+            swarm.controller.checkpoint = Some(checkpoint_dir.clone());
+            eprintln!("vavswarm: frozen DQN in {location}");
+            launch(&swarm, &dir, args.verbose_nodes)?
+        };
+        let dqn = RunFigures::read(&dir, Some(baseline_mj), seconds)?;
+        draw_run_figures(&swarm, &dir, args.week, &format!("frozen DQN, {location}"));
+        rows.push(EvaluationRow {
+            location: location.clone(),
+            baseline: base,
+            dqn,
+        });
+    }
+    let table = evaluation_table(&rows, &template.scenario.location);
+    std::fs::create_dir_all(&out)?;
+    std::fs::write(out.join("evaluation.md"), &table)?;
+    write_json(&out.join("evaluation.json"), &rows)?;
+    print!("{table}");
+    Ok(())
+}
+
+fn evaluation_table(rows: &[EvaluationRow], trained_on: &str) -> String {
+    let mut t = String::from(
+        "| location | controller | HVAC MJ | saving % | outside 71-74 F % | outside 68-77 F % | humidity % | policy flips | K.h per zone |\n|---|---|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for row in rows {
+        let place = if row.location == trained_on {
+            format!("{} (trained)", row.location)
+        } else {
+            format!("{} (unseen)", row.location)
+        };
+        for (name, f) in [("schedule", &row.baseline), ("DQN, frozen", &row.dqn)] {
+            t.push_str(&format!(
+                "| {place} | {name} | {:.0} | {} | {:.2} | {:.2} | {:.2} | {} | {:.1} |\n",
+                f.hvac_mj,
+                if name == "schedule" {
+                    "-".to_string()
+                } else {
+                    format!("{:.2}", f.saving_pct.unwrap_or(f64::NAN))
+                },
+                f.temperature_violation_pct,
+                f.temperature_violation_relaxed_pct,
+                f.humidity_violation_pct,
+                f.signal_changes,
+                f.discomfort_kh
+            ));
+        }
+    }
+    t
+}
