@@ -24,6 +24,10 @@ const CLAMP_TOLERANCE_C: f64 = 1e-6;
 const MONDAY: u32 = 2;
 /// SimTime.day_of_week of Friday.
 const FRIDAY: u32 = 6;
+/// Start of the paper's working hours on work days (the plant's `WORKING_HOURS`), h.
+pub const WORKING_FROM_H: f64 = 8.0;
+/// End of the paper's working hours on work days (exclusive), h.
+pub const WORKING_TO_H: f64 = 17.0;
 
 /// °F → °C.
 pub fn f_to_c(t_f: f64) -> f64 {
@@ -115,6 +119,27 @@ pub fn is_workday(time: &SimTime) -> bool {
     (MONDAY..=FRIDAY).contains(&time.day_of_week) && !time.holiday
 }
 
+/// Whether the step starting `hours_ahead` hours after the start of `time`'s step falls in
+/// working hours (work days 08:00–17:00, as the plant sets `SiteObservation.working_hours`).
+/// For forecasts: the flag of the current step should be taken from the site itself. A
+/// later day's holiday is not known and taken as no holiday; a NaN hour is never working.
+pub fn working_hours_ahead(time: &SimTime, hours_ahead: f64) -> bool {
+    let hour = time.hour_of_day + hours_ahead;
+    if !hour.is_finite() {
+        return false;
+    }
+    // The same tolerance as the plant: step starts are sums of 1/12 h.
+    let days = ((hour + 1e-9) / 24.0).floor();
+    let hour = hour - 24.0 * days;
+    let day = SimTime {
+        // day_of_week runs 1..=7; keep it there whatever the offset.
+        day_of_week: ((i64::from(time.day_of_week) - 1 + days as i64).rem_euclid(7) + 1) as u32,
+        holiday: time.holiday && days == 0.0,
+        ..*time
+    };
+    is_workday(&day) && (WORKING_FROM_H - 1e-9..WORKING_TO_H - 1e-9).contains(&hour)
+}
+
 /// The building schedule's set points (°C, inside the safe band) for a step starting at
 /// `time`. A NaN hour of day falls on the setback band, as every comparison with it fails.
 pub fn schedule_setpoints(schedule: &BuildingSchedule, time: &SimTime) -> Setpoints {
@@ -199,6 +224,39 @@ mod tests {
         assert_eq!(physical_status(21.0, &sp), PhysicalStatus::Idle);
         assert_eq!(physical_status(24.5, &sp), PhysicalStatus::Cooling);
         assert_eq!(physical_status(f64::NAN, &sp), PhysicalStatus::Unspecified);
+    }
+
+    #[test]
+    fn working_hours_ahead_follow_the_calendar_across_midnight() {
+        let friday_7 = SimTime {
+            day_of_week: 6,
+            hour_of_day: 7.0,
+            ..Default::default()
+        };
+        assert!(!working_hours_ahead(&friday_7, 0.0));
+        assert!(working_hours_ahead(&friday_7, 1.0), "08:00 is in");
+        assert!(
+            working_hours_ahead(&friday_7, 9.0 + 55.0 / 60.0),
+            "16:55 is in"
+        );
+        assert!(!working_hours_ahead(&friday_7, 10.0), "17:00 is out");
+        // Friday 07:00 + 25 h = Saturday 08:00; + 73 h = Monday 08:00.
+        assert!(!working_hours_ahead(&friday_7, 25.0));
+        assert!(working_hours_ahead(&friday_7, 73.0));
+        // Saturday 23:00 + 9 h = Sunday 08:00: still no work.
+        let saturday_23 = SimTime {
+            day_of_week: 7,
+            hour_of_day: 23.0,
+            ..Default::default()
+        };
+        assert!(!working_hours_ahead(&saturday_23, 9.0));
+        assert!(working_hours_ahead(&saturday_23, 33.0), "Monday 08:00");
+        let holiday = SimTime {
+            holiday: true,
+            ..friday_7
+        };
+        assert!(!working_hours_ahead(&holiday, 1.0));
+        assert!(!working_hours_ahead(&friday_7, f64::NAN));
     }
 
     #[test]
