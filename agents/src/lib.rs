@@ -10,12 +10,14 @@
 //! - [`recorder`]: the KPIs of a run from the step records that crossed the bus.
 //! - [`dqn`]: the paper's deep Q-network (candle): reward, state, joint action, replay, learner,
 //!   checkpoints, and `DqnController` (not yet wired into a swarm node).
+//! - [`pid`]: the PID baseline, one loop per zone, time-proportioned comfort policy.
 
 pub mod band;
 pub mod controller;
 pub mod dqn;
 pub mod intake;
 pub mod kpi;
+pub mod pid;
 pub mod recorder;
 pub mod schedule;
 pub mod zone;
