@@ -11,12 +11,15 @@
 //! - [`dqn`]: the paper's deep Q-network (candle): reward, state, joint action, replay, learner,
 //!   checkpoints, and `DqnController` (not yet wired into a swarm node).
 //! - [`pid`]: the PID baseline, one loop per zone, time-proportioned comfort policy.
+//! - [`mpc`]: the MPC baseline: a thermal model identified from the bus, a move-blocked
+//!   search over the joint ON/OFF action against the DQN's loss.
 
 pub mod band;
 pub mod controller;
 pub mod dqn;
 pub mod intake;
 pub mod kpi;
+pub mod mpc;
 pub mod pid;
 pub mod recorder;
 pub mod schedule;
