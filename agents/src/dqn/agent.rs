@@ -154,19 +154,7 @@ impl DqnController {
 
     /// The reward of the transition from `pending` to this step's inputs.
     fn reward(&self, previous: &State, action: usize, inputs: &StepInputs) -> Result<RewardTerms> {
-        let temperatures_f: Vec<f64> = inputs
-            .zones
-            .iter()
-            .map(|z| c_to_f(z.temperature_c))
-            .collect();
-        let humidities_pct: Vec<f64> = inputs.zones.iter().map(|z| z.rh_pct).collect();
-        let readings_finite =
-            humidities_pct.iter().all(|h| h.is_finite()) && inputs.site.hvac_energy_j.is_finite();
-        if !readings_finite {
-            return Err(DqnError::Input(
-                "a humidity or the energy is not finite".into(),
-            ));
-        }
+        let (temperatures_f, humidities_pct) = step_readings(inputs)?;
         let policies = action::decode(action, self.config.zones)?;
         Ok(reward_terms(
             &self.config.reward,
@@ -218,6 +206,26 @@ impl DqnController {
         }
         Ok(decisions)
     }
+}
+
+/// The zone temperatures (°F) and humidities (% RH) a reward is computed from, in zone
+/// order; fails if a humidity or the step's energy is not finite (temperatures are checked
+/// by [`State::from_observation`]).
+pub(crate) fn step_readings(inputs: &StepInputs) -> Result<(Vec<f64>, Vec<f64>)> {
+    let temperatures_f: Vec<f64> = inputs
+        .zones
+        .iter()
+        .map(|z| c_to_f(z.temperature_c))
+        .collect();
+    let humidities_pct: Vec<f64> = inputs.zones.iter().map(|z| z.rh_pct).collect();
+    let readings_finite =
+        humidities_pct.iter().all(|h| h.is_finite()) && inputs.site.hvac_energy_j.is_finite();
+    if !readings_finite {
+        return Err(DqnError::Input(
+            "a humidity or the energy is not finite".into(),
+        ));
+    }
+    Ok((temperatures_f, humidities_pct))
 }
 
 impl Controller for DqnController {

@@ -55,7 +55,8 @@ pub struct CheckpointMeta {
     pub replay_rng_pos: String,
 }
 
-fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> DqnError + '_ {
+/// Turns an I/O error on `path` into a [`DqnError::Io`].
+pub(crate) fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> DqnError + '_ {
     move |source| DqnError::Io {
         path: path.to_path_buf(),
         source,

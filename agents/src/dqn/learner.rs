@@ -136,16 +136,17 @@ pub fn td_target(
     Ok((rewards + bootstrap)?) //                            r + γ·max_a' Q_target(s', a')
 }
 
-/// Adam (Kingma & Ba), written out so its moments can be checkpointed.
-struct Adam {
+/// Adam (Kingma & Ba), written out so its moments can be checkpointed. It reads its lr,
+/// betas and ε from a [`LearnerConfig`] (MADDPG keeps one per optimiser).
+pub(crate) struct Adam {
     vars: Vec<Var>,
-    m: Vec<Var>,
-    v: Vec<Var>,
-    step: u64,
+    pub(crate) m: Vec<Var>,
+    pub(crate) v: Vec<Var>,
+    pub(crate) step: u64,
 }
 
 impl Adam {
-    fn new(vars: Vec<Var>) -> Result<Self> {
+    pub(crate) fn new(vars: Vec<Var>) -> Result<Self> {
         let zeros =
             |var: &Var| -> Result<Var> { Ok(Var::zeros(var.shape(), var.dtype(), var.device())?) };
         let m = vars.iter().map(zeros).collect::<Result<Vec<_>>>()?;
@@ -158,7 +159,11 @@ impl Adam {
         })
     }
 
-    fn step(&mut self, grads: &candle_core::backprop::GradStore, c: &LearnerConfig) -> Result<()> {
+    pub(crate) fn step(
+        &mut self,
+        grads: &candle_core::backprop::GradStore,
+        c: &LearnerConfig,
+    ) -> Result<()> {
         self.step += 1;
         let t = self.step as i32;
         let lr_t = c.lr * (1.0 - c.beta2.powi(t)).sqrt() / (1.0 - c.beta1.powi(t));
