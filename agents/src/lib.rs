@@ -10,12 +10,15 @@
 //! - [`recorder`]: the KPIs of a run from the step records that crossed the bus.
 //! - [`dqn`]: the paper's deep Q-network (candle): reward, state, joint action, replay, learner,
 //!   checkpoints, and `DqnController` (not yet wired into a swarm node).
+//! - [`maddpg`]: the paper's MADDPG baseline (candle): one actor per zone, one centralised
+//!   critic per zone, and `MaddpgController` (not yet wired into a swarm node).
 
 pub mod band;
 pub mod controller;
 pub mod dqn;
 pub mod intake;
 pub mod kpi;
+pub mod maddpg;
 pub mod recorder;
 pub mod schedule;
 pub mod zone;
