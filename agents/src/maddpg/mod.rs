@@ -31,7 +31,10 @@
 
 #![warn(missing_docs)]
 
+pub mod agent;
+pub mod checkpoint;
 pub mod gumbel;
+pub mod learner;
 pub mod observation;
 pub mod replay;
 pub mod reward;

@@ -1,0 +1,606 @@
+//! The learner: per agent an actor, a critic, their target copies and two Adams; the shared
+//! replay; acting; and one gradient step, which updates every agent on one sampled batch.
+//!
+//! One gradient step, for a batch of joint transitions (o, a, r, o'):
+//!
+//! 1. target actions a'_j = one-hot argmax π'_j(o'_j) for every agent (the target actors'
+//!    greedy actions, as DDPG's μ'(o'); computed once, shared by every critic);
+//! 2. for each agent i:
+//!    - critic: y_i = r_i + γ·Q'_i(o', a'), loss (Q_i(o, a) − y_i)² (MSE, as the DQN's);
+//!    - actor: a_i = straight-through Gumbel-softmax of π_i(o_i), the other agents' actions
+//!      from the batch, loss −Q_i(o, a_1…a_i…a_n) + reg·mean(ℓ_i²);
+//! 3. every target network: θ' ← (1 − τ)·θ' + τ·θ.
+//!
+//! Acting (every control step, before learning): each actor on its own observation;
+//! exploring, each zone's action is a fair coin with probability ε and otherwise a sample of
+//! softmax(ℓ_i) (Gumbel-max) or its argmax; frozen, the argmax.
+//!
+//! Reproducible: one seed gives the initial weights (stream 0), the exploration (1), the
+//! replay sampling (2) and the actor update's Gumbel noise (3).
+
+use candle_core::{Device, Tensor};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use super::gumbel::{argmax_on, gumbel_noise, gumbel_softmax, hard_one_hot, straight_through};
+use super::observation::{
+    ACTION_DIM, OBS_DIM, critic_input, critic_input_dim, joint_one_hot, with_action, zone_columns,
+};
+use super::replay::{JointBatch, JointReplay, JointTransition};
+use super::{DqnError, MaddpgConfig, Result};
+use crate::dqn::learner::{Adam, LearnerConfig, td_target};
+use crate::dqn::network::{QNetwork, parameter_count};
+
+/// θ' ← (1 − τ)·θ' + τ·θ for every weight of `target` (same sizes as `online`).
+pub fn soft_update(target: &QNetwork, online: &QNetwork, tau: f64) -> Result<()> {
+    if target.sizes() != online.sizes() {
+        return Err(DqnError::Config("networks of different sizes".into()));
+    }
+    for (t, o) in target.vars().iter().zip(online.vars()) {
+        t.set(&((t.as_tensor() * (1.0 - tau))? + (o.as_tensor() * tau)?)?)?;
+    }
+    Ok(())
+}
+
+/// One agent's networks (the DQN's MLP: ReLU between layers, seeded PyTorch-style init).
+pub struct AgentNetworks {
+    pub(crate) actor: QNetwork,
+    pub(crate) target_actor: QNetwork,
+    pub(crate) critic: QNetwork,
+    pub(crate) target_critic: QNetwork,
+    pub(crate) actor_adam: Adam,
+    pub(crate) critic_adam: Adam,
+}
+
+impl AgentNetworks {
+    fn new(actor_sizes: &[usize], critic_sizes: &[usize], rng: &mut ChaCha8Rng) -> Result<Self> {
+        let actor = QNetwork::new(actor_sizes, rng)?;
+        let target_actor = QNetwork::new(actor_sizes, rng)?;
+        target_actor.copy_from(&actor)?;
+        let critic = QNetwork::new(critic_sizes, rng)?;
+        let target_critic = QNetwork::new(critic_sizes, rng)?;
+        target_critic.copy_from(&critic)?;
+        Ok(AgentNetworks {
+            actor_adam: Adam::new(actor.vars())?,
+            critic_adam: Adam::new(critic.vars())?,
+            actor,
+            target_actor,
+            critic,
+            target_critic,
+        })
+    }
+
+    /// π_i: local observation (4) → logits [OFF, ON].
+    pub fn actor(&self) -> &QNetwork {
+        &self.actor
+    }
+
+    /// π'_i.
+    pub fn target_actor(&self) -> &QNetwork {
+        &self.target_actor
+    }
+
+    /// Q_i: critic input (n·6) → Q.
+    pub fn critic(&self) -> &QNetwork {
+        &self.critic
+    }
+
+    /// Q'_i.
+    pub fn target_critic(&self) -> &QNetwork {
+        &self.target_critic
+    }
+
+    /// The four networks with the names a checkpoint gives them.
+    pub(crate) fn named_networks(&self) -> [(&'static str, &QNetwork); 4] {
+        [
+            ("actor", &self.actor),
+            ("target_actor", &self.target_actor),
+            ("critic", &self.critic),
+            ("target_critic", &self.target_critic),
+        ]
+    }
+}
+
+/// The losses of one gradient step (before it), averaged over the agents.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct UpdateLosses {
+    /// Mean critic TD loss.
+    pub critic: f32,
+    /// Mean actor loss (−Q plus the logit penalty).
+    pub actor: f32,
+}
+
+/// The MADDPG learner.
+pub struct MaddpgLearner {
+    config: MaddpgConfig,
+    agents: Vec<AgentNetworks>,
+    /// Adam's lr, betas and ε for the actors and for the critics.
+    actor_adam_config: LearnerConfig,
+    critic_adam_config: LearnerConfig,
+    replay: JointReplay,
+    explore_rng: ChaCha8Rng,
+    replay_rng: ChaCha8Rng,
+    noise_rng: ChaCha8Rng,
+    /// Gradient steps done (each updates every agent).
+    updates: u64,
+    /// Exploring joint actions chosen (drives the ε decay).
+    explore_steps: u64,
+}
+
+fn mlp_sizes(input: usize, hidden: &[usize], output: usize) -> Vec<usize> {
+    let mut sizes = vec![input];
+    sizes.extend(hidden);
+    sizes.push(output);
+    sizes
+}
+
+impl MaddpgLearner {
+    /// A fresh learner.
+    pub fn new(config: MaddpgConfig) -> Result<Self> {
+        config.validate()?;
+        let stream = |n: u64| {
+            let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+            rng.set_stream(n);
+            rng
+        };
+        let mut init_rng = stream(0);
+        let agents = (0..config.zones)
+            .map(|_| {
+                AgentNetworks::new(
+                    &mlp_sizes(OBS_DIM, &config.actor_hidden, ACTION_DIM),
+                    &mlp_sizes(critic_input_dim(config.zones), &config.critic_hidden, 1),
+                    &mut init_rng,
+                )
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let adam = |lr: f64| LearnerConfig {
+            lr,
+            beta1: config.beta1,
+            beta2: config.beta2,
+            adam_eps: config.adam_eps,
+            ..LearnerConfig::default()
+        };
+        Ok(MaddpgLearner {
+            actor_adam_config: adam(config.actor_lr),
+            critic_adam_config: adam(config.critic_lr),
+            replay: JointReplay::new(config.replay_capacity, config.zones)?,
+            explore_rng: stream(1),
+            replay_rng: stream(2),
+            noise_rng: stream(3),
+            agents,
+            config,
+            updates: 0,
+            explore_steps: 0,
+        })
+    }
+
+    /// Its configuration.
+    pub fn config(&self) -> &MaddpgConfig {
+        &self.config
+    }
+
+    /// Zones (agents).
+    pub fn zones(&self) -> usize {
+        self.config.zones
+    }
+
+    /// Every agent's networks, in zone order.
+    pub fn agents(&self) -> &[AgentNetworks] {
+        &self.agents
+    }
+
+    /// The replay.
+    pub fn replay(&self) -> &JointReplay {
+        &self.replay
+    }
+
+    /// The replay, mutable.
+    pub fn replay_mut(&mut self) -> &mut JointReplay {
+        &mut self.replay
+    }
+
+    /// Gradient steps done.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    /// Exploring joint actions chosen so far.
+    pub fn explore_steps(&self) -> u64 {
+        self.explore_steps
+    }
+
+    /// Weights and biases of the online actors and critics (targets not counted).
+    pub fn parameter_count(&self) -> usize {
+        self.agents
+            .iter()
+            .map(|a| parameter_count(a.actor.sizes()) + parameter_count(a.critic.sizes()))
+            .sum()
+    }
+
+    /// The current ε.
+    pub fn epsilon(&self) -> f64 {
+        let c = &self.config;
+        if c.epsilon_decay_steps == 0 {
+            return c.epsilon_start;
+        }
+        let done = (self.explore_steps as f64 / c.epsilon_decay_steps as f64).min(1.0);
+        c.epsilon_start + (c.epsilon_end - c.epsilon_start) * done
+    }
+
+    /// Every actor's logits [OFF, ON] on its zone's part of `observations` (n·4 values).
+    pub fn logits(&self, observations: &[f32]) -> Result<Vec<[f32; ACTION_DIM]>> {
+        if observations.len() != self.zones() * OBS_DIM {
+            return Err(DqnError::Input(format!(
+                "{} observation values for {} zones",
+                observations.len(),
+                self.zones()
+            )));
+        }
+        let mut all = Vec::with_capacity(self.zones());
+        for (agent, obs) in self.agents.iter().zip(observations.chunks(OBS_DIM)) {
+            let l = agent.actor.q_values(obs)?;
+            if l.len() != ACTION_DIM || l.iter().any(|v| !v.is_finite()) {
+                return Err(DqnError::Input("an actor gave non-finite logits".into()));
+            }
+            all.push([l[0], l[1]]);
+        }
+        Ok(all)
+    }
+
+    /// The greedy joint action (true = ON): each actor's argmax.
+    pub fn greedy(&self, observations: &[f32]) -> Result<Vec<bool>> {
+        Ok(self
+            .logits(observations)?
+            .iter()
+            .map(|l| argmax_on(l))
+            .collect())
+    }
+
+    /// A joint action: exploring (ε-coin, else Gumbel-max sample or argmax) or greedy.
+    pub fn act(&mut self, observations: &[f32], explore: bool) -> Result<Vec<bool>> {
+        let logits = self.logits(observations)?;
+        if !explore {
+            return Ok(logits.iter().map(|l| argmax_on(l)).collect());
+        }
+        let epsilon = self.epsilon();
+        self.explore_steps += 1;
+        let rng = &mut self.explore_rng;
+        Ok(logits
+            .iter()
+            .map(|l| {
+                if rng.random::<f64>() < epsilon {
+                    rng.random::<bool>()
+                } else if self.config.explore_gumbel {
+                    let g = gumbel_noise(rng, ACTION_DIM);
+                    argmax_on(&[l[0] + g[0], l[1] + g[1]])
+                } else {
+                    argmax_on(l)
+                }
+            })
+            .collect())
+    }
+
+    /// Q_i(o, a) of critic `zone` for joint `observations` (n·4) and `policies` (n).
+    pub fn q_value(&self, zone: usize, observations: &[f32], policies: &[bool]) -> Result<f32> {
+        let n = self.zones();
+        let Some(agent) = self.agents.get(zone) else {
+            return Err(DqnError::Input(format!("no agent {zone}")));
+        };
+        if observations.len() != n * OBS_DIM || policies.len() != n {
+            return Err(DqnError::Input(format!("a joint input of {n} zones")));
+        }
+        let dev = &Device::Cpu;
+        let obs = Tensor::from_slice(observations, (1, n * OBS_DIM), dev)?;
+        let actions = Tensor::from_vec(joint_one_hot(policies), (1, n * ACTION_DIM), dev)?;
+        let q = agent.critic.forward(&critic_input(&obs, &actions)?)?;
+        Ok(q.flatten_all()?.to_vec1::<f32>()?[0])
+    }
+
+    /// Stores a joint transition.
+    pub fn observe(&mut self, transition: &JointTransition) -> Result<()> {
+        self.replay.push(transition)
+    }
+
+    /// Whether enough transitions are stored to learn.
+    pub fn ready(&self) -> bool {
+        self.replay.len() >= self.config.learning_starts.max(1)
+    }
+
+    /// One gradient step of every agent on a sampled batch, or `None` before learning starts.
+    pub fn train_step(&mut self) -> Result<Option<UpdateLosses>> {
+        if !self.ready() {
+            return Ok(None);
+        }
+        let Some(batch) = self
+            .replay
+            .sample(self.config.batch_size, &mut self.replay_rng)
+        else {
+            return Ok(None);
+        };
+        self.train_on(&batch).map(Some)
+    }
+
+    /// One gradient step of every agent on `batch` (the module's steps 1–3).
+    pub fn train_on(&mut self, batch: &JointBatch) -> Result<UpdateLosses> {
+        let (n, b, dev) = (self.zones(), batch.size, &Device::Cpu);
+        let c = &self.config;
+        let obs = Tensor::from_slice(&batch.observations, (b, n * OBS_DIM), dev)?;
+        let next_obs = Tensor::from_slice(&batch.next_observations, (b, n * OBS_DIM), dev)?;
+        let actions = Tensor::from_slice(&batch.actions, (b, n * ACTION_DIM), dev)?;
+        let rewards = Tensor::from_slice(&batch.rewards, (b, n), dev)?;
+        let not_terminal = Tensor::from_slice(&batch.not_terminal, b, dev)?;
+
+        // 1. a'_j = one-hot argmax π'_j(o'_j), and the critics' inputs.
+        let mut next_actions = Vec::with_capacity(n);
+        for (j, agent) in self.agents.iter().enumerate() {
+            let logits = agent
+                .target_actor
+                .forward(&zone_columns(&next_obs, j, OBS_DIM)?)?;
+            next_actions.push(hard_one_hot(&logits)?);
+        }
+        let next_input = critic_input(&next_obs, &Tensor::cat(&next_actions, 1)?)?;
+        let input = critic_input(&obs, &actions)?;
+
+        // 2. Each agent's critic, then its actor.
+        let mut losses = UpdateLosses::default();
+        for (i, agent) in self.agents.iter_mut().enumerate() {
+            // y_i = r_i + γ·Q'_i(o', a') (the DQN's TD target; the max over one column is it).
+            let q_next = agent.target_critic.forward(&next_input)?.detach();
+            let r_i = rewards.narrow(1, i, 1)?.squeeze(1)?;
+            let y = td_target(&r_i, &not_terminal, &q_next, c.gamma)?;
+            let q = agent.critic.forward(&input)?.squeeze(1)?;
+            let critic_loss = candle_nn::loss::mse(&q, &y)?;
+            let grads = critic_loss.backward()?;
+            agent.critic_adam.step(&grads, &self.critic_adam_config)?;
+
+            // a_i from π_i (straight-through Gumbel-softmax), the others' from the batch.
+            let logits = agent.actor.forward(&zone_columns(&obs, i, OBS_DIM)?)?;
+            let noise = gumbel_noise(&mut self.noise_rng, b * ACTION_DIM);
+            let noise = Tensor::from_vec(noise, (b, ACTION_DIM), dev)?;
+            let a_i = straight_through(&gumbel_softmax(&logits, &noise, c.gumbel_temperature)?)?;
+            let joint = critic_input(&obs, &with_action(&actions, i, &a_i)?)?;
+            let q_pi = agent.critic.forward(&joint)?;
+            let penalty = (logits.sqr()?.mean_all()? * c.actor_logit_reg)?;
+            let actor_loss = (q_pi.mean_all()?.neg()? + penalty)?;
+            let grads = actor_loss.backward()?;
+            agent.actor_adam.step(&grads, &self.actor_adam_config)?;
+
+            losses.critic += critic_loss.to_scalar::<f32>()? / n as f32;
+            losses.actor += actor_loss.to_scalar::<f32>()? / n as f32;
+        }
+
+        // 3. Soft target updates.
+        for agent in &self.agents {
+            soft_update(&agent.target_actor, &agent.actor, c.tau)?;
+            soft_update(&agent.target_critic, &agent.critic, c.tau)?;
+        }
+        self.updates += 1;
+        Ok(losses)
+    }
+
+    /// Every agent, mutable (a checkpoint loads into them).
+    pub(crate) fn agents_mut(&mut self) -> &mut [AgentNetworks] {
+        &mut self.agents
+    }
+
+    /// Sets the counters a checkpoint restores.
+    pub(crate) fn restore_counters(&mut self, updates: u64, explore_steps: u64) {
+        self.updates = updates;
+        self.explore_steps = explore_steps;
+    }
+
+    /// The RNG positions (exploration, replay, Gumbel noise), so a checkpoint resumes them.
+    pub(crate) fn rng_positions(&self) -> [u128; 3] {
+        [
+            self.explore_rng.get_word_pos(),
+            self.replay_rng.get_word_pos(),
+            self.noise_rng.get_word_pos(),
+        ]
+    }
+
+    /// Restores the RNG positions.
+    pub(crate) fn set_rng_positions(&mut self, [explore, replay, noise]: [u128; 3]) {
+        self.explore_rng.set_word_pos(explore);
+        self.replay_rng.set_word_pos(replay);
+        self.noise_rng.set_word_pos(noise);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::maddpg::observation::critic_input_dim;
+
+    fn small(zones: usize, seed: u64) -> MaddpgConfig {
+        MaddpgConfig {
+            zones,
+            actor_hidden: vec![8],
+            critic_hidden: vec![16],
+            batch_size: 8,
+            learning_starts: 8,
+            seed,
+            ..MaddpgConfig::default()
+        }
+    }
+
+    fn random_transitions(n: usize, zones: usize, seed: u64) -> Vec<JointTransition> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..n)
+            .map(|_| JointTransition {
+                observations: (0..zones * OBS_DIM).map(|_| rng.random()).collect(),
+                actions: (0..zones).map(|_| rng.random()).collect(),
+                rewards: (0..zones).map(|_| rng.random::<f32>() - 0.5).collect(),
+                next_observations: (0..zones * OBS_DIM).map(|_| rng.random()).collect(),
+                terminal: false,
+                truncated: false,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn every_critic_sees_every_observation_and_every_action() {
+        let l = MaddpgLearner::new(small(3, 1)).unwrap();
+        let critic = l.agents()[0].critic();
+        assert_eq!(critic.sizes(), &[critic_input_dim(3), 16, 1]);
+        assert_eq!(l.agents()[0].actor().sizes(), &[4, 8, 2]);
+
+        let obs: Vec<f32> = (0..12).map(|k| k as f32 / 12.0).collect();
+        let policies = [true, false, true];
+        // Q_0 is the critic on [o_0, o_1, o_2, a_0, a_1, a_2], laid out by hand here.
+        let mut by_hand = obs.clone();
+        by_hand.extend([0.0, 1.0, 1.0, 0.0, 0.0, 1.0]);
+        let q = l.q_value(0, &obs, &policies).unwrap();
+        assert_eq!(q, critic.q_values(&by_hand).unwrap()[0]);
+
+        // Another agent's action, or another agent's observation, changes agent 0's Q.
+        let q_other_action = l.q_value(0, &obs, &[true, false, false]).unwrap();
+        assert!((q - q_other_action).abs() > 1e-6, "{q} vs {q_other_action}");
+        let mut other_obs = obs.clone();
+        other_obs[4 + 2] += 0.5; // zone 1's temperature
+        let q_other_obs = l.q_value(0, &other_obs, &policies).unwrap();
+        assert!((q - q_other_obs).abs() > 1e-6, "{q} vs {q_other_obs}");
+        // The actor of agent 0 does not see zone 1.
+        assert_eq!(l.logits(&obs).unwrap()[0], l.logits(&other_obs).unwrap()[0]);
+        assert!(l.q_value(3, &obs, &policies).is_err());
+        assert!(l.q_value(0, &obs[..8], &policies).is_err());
+    }
+
+    #[test]
+    fn soft_update_moves_targets_by_exactly_tau() {
+        let target = QNetwork::new(&[4, 8, 2], &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        let online = QNetwork::new(&[4, 8, 2], &mut ChaCha8Rng::seed_from_u64(2)).unwrap();
+        let (t0, o) = (
+            target.flat_weights().unwrap(),
+            online.flat_weights().unwrap(),
+        );
+        soft_update(&target, &online, 0.25).unwrap();
+        let t1 = target.flat_weights().unwrap();
+        for ((t1, t0), o) in t1.iter().zip(&t0).zip(&o) {
+            assert!((t1 - (0.75 * t0 + 0.25 * o)).abs() < 1e-6);
+        }
+        assert_eq!(online.flat_weights().unwrap(), o, "online untouched");
+        let other = QNetwork::new(&[4, 2], &mut ChaCha8Rng::seed_from_u64(2)).unwrap();
+        assert!(soft_update(&target, &other, 0.1).is_err());
+
+        // In a gradient step: every target ends (1 − τ)·before + τ·(online after).
+        let config = MaddpgConfig {
+            tau: 0.1,
+            ..small(2, 3)
+        };
+        let mut l = MaddpgLearner::new(config).unwrap();
+        for t in random_transitions(20, 2, 4) {
+            l.observe(&t).unwrap();
+        }
+        let before: Vec<Vec<f32>> = l
+            .agents()
+            .iter()
+            .flat_map(|a| [a.target_actor(), a.target_critic()])
+            .map(|n| n.flat_weights().unwrap())
+            .collect();
+        l.train_step().unwrap().unwrap();
+        let pairs = l.agents().iter().flat_map(|a| {
+            [
+                (a.target_actor(), a.actor()),
+                (a.target_critic(), a.critic()),
+            ]
+        });
+        for ((target, online), before) in pairs.zip(&before) {
+            let (t, o) = (
+                target.flat_weights().unwrap(),
+                online.flat_weights().unwrap(),
+            );
+            assert_ne!(&o, before, "the online network learned");
+            for ((t, b), o) in t.iter().zip(before).zip(&o) {
+                assert!((t - (0.9 * b + 0.1 * o)).abs() < 1e-6);
+            }
+        }
+    }
+
+    #[test]
+    fn acting_is_greedy_when_frozen_and_seeded_when_exploring() {
+        let obs = vec![0.5f32; 8];
+        let run = |seed: u64| {
+            let config = MaddpgConfig {
+                epsilon_start: 0.5,
+                ..small(2, seed)
+            };
+            let mut l = MaddpgLearner::new(config).unwrap();
+            let greedy = l.greedy(&obs).unwrap();
+            assert_eq!(l.act(&obs, false).unwrap(), greedy);
+            assert_eq!(l.explore_steps(), 0);
+            let explored: Vec<Vec<bool>> = (0..64).map(|_| l.act(&obs, true).unwrap()).collect();
+            assert_eq!(l.explore_steps(), 64);
+            (greedy, explored)
+        };
+        let (greedy, explored) = run(5);
+        assert_eq!(run(5).1, explored);
+        assert!(
+            explored.iter().any(|a| *a != greedy),
+            "exploration changes actions"
+        );
+        let mut l = MaddpgLearner::new(small(2, 5)).unwrap();
+        assert!(l.act(&[0.5; 4], true).is_err());
+        assert!(l.train_step().unwrap().is_none(), "nothing stored yet");
+    }
+
+    #[test]
+    fn one_gradient_step_moves_the_critic_toward_its_target() {
+        // γ = 0 and a lone row: the target is r_i itself.
+        let config = MaddpgConfig {
+            gamma: 0.0,
+            critic_lr: 1e-2,
+            ..small(2, 7)
+        };
+        let mut l = MaddpgLearner::new(config).unwrap();
+        let t = &random_transitions(1, 2, 8)[0];
+        let q0 = l.q_value(0, &t.observations, &t.actions).unwrap();
+        let q1 = l.q_value(1, &t.observations, &t.actions).unwrap();
+        let batch = JointBatch {
+            size: 1,
+            observations: t.observations.clone(),
+            actions: joint_one_hot(&t.actions),
+            rewards: vec![q0 + 1.0, q1 - 1.0],
+            next_observations: t.next_observations.clone(),
+            not_terminal: vec![1.0],
+        };
+        let losses = l.train_on(&batch).unwrap();
+        assert!((losses.critic - 1.0).abs() < 1e-4, "{losses:?}");
+        assert!(l.q_value(0, &t.observations, &t.actions).unwrap() > q0);
+        assert!(l.q_value(1, &t.observations, &t.actions).unwrap() < q1);
+        assert_eq!(l.updates(), 1);
+    }
+
+    /// Time of one gradient step of all six agents with the default sizes (batch 128). Run
+    /// with `RAYON_NUM_THREADS=1 cargo test --release -p vavswarm-agents bench_maddpg --
+    /// --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn bench_maddpg_update() {
+        let mut l = MaddpgLearner::new(MaddpgConfig::default()).unwrap();
+        for t in random_transitions(1000, 6, 1) {
+            l.observe(&t).unwrap();
+        }
+        for _ in 0..20 {
+            l.train_step().unwrap();
+        }
+        let n = 200;
+        let start = std::time::Instant::now();
+        for _ in 0..n {
+            l.train_step().unwrap().unwrap();
+        }
+        let update = start.elapsed().as_secs_f64() * 1e3 / f64::from(n);
+        let obs = vec![0.5f32; 24];
+        let start = std::time::Instant::now();
+        for _ in 0..2000 {
+            l.act(&obs, true).unwrap();
+        }
+        let act = start.elapsed().as_secs_f64() * 1e3 / 2000.0;
+        println!(
+            "threads {}: {} parameters; one update of all 6 agents {update:.2} ms; \
+             one joint action {act:.4} ms",
+            candle_core::utils::get_num_threads(),
+            l.parameter_count()
+        );
+    }
+}
