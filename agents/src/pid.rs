@@ -317,6 +317,10 @@ impl Controller for PidController {
         "pid"
     }
 
+    fn report(&self) -> serde_json::Value {
+        serde_json::json!({ "config": self.config, "stats": self.stats })
+    }
+
     fn start_episode(&mut self, _episode: u32) {
         self.rest();
         self.last_decision = None;

@@ -127,6 +127,11 @@ fn spawn(node: &mut Node, logs: &Logs) -> Result<()> {
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .env("VAVSWARM_NODE", &node.name);
+    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+        // candle's matrices here are small: one compute thread was 1.6x faster than two,
+        // and the other core is busy with the rest of the swarm anyway.
+        command.env("RAYON_NUM_THREADS", "1");
+    }
     // Its own process group: a Ctrl-C at the terminal reaches the launcher only, which then
     // stops the episode cleanly instead of every node dying mid-step.
     #[cfg(unix)]

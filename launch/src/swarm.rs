@@ -6,6 +6,9 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use vavswarm_agents::dqn::DqnConfig;
+use vavswarm_agents::maddpg::MaddpgConfig;
+use vavswarm_agents::mpc::MpcConfig;
+use vavswarm_agents::pid::PidConfig;
 use vavswarm_plant::scenario::Scenario;
 
 /// A whole swarm: the scenario, the bus, the nodes and their timeouts.
@@ -224,12 +227,31 @@ pub struct ControllerNode {
     /// The DQN's parameters (`kind = "dqn"`; every field has the paper's default).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dqn: Option<DqnConfig>,
+    /// The PID's parameters (`kind = "pid"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pid: Option<PidConfig>,
+    /// The MPC's parameters (`kind = "mpc"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mpc: Option<MpcConfig>,
+    /// The MADDPG's parameters (`kind = "maddpg"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub maddpg: Option<MaddpgConfig>,
 }
 
 impl ControllerNode {
     /// The DQN's configuration: the given one or the defaults.
     pub fn dqn_config(&self) -> DqnConfig {
         self.dqn.clone().unwrap_or_default()
+    }
+
+    /// The file a checkpoint of this kind of controller must hold.
+    pub fn checkpoint_file(&self) -> Option<&'static str> {
+        match self.kind.as_str() {
+            "dqn" => Some(vavswarm_agents::dqn::checkpoint::META_FILE),
+            "maddpg" => Some(vavswarm_agents::maddpg::checkpoint::META_FILE),
+            "mpc" => Some(vavswarm_agents::mpc::MODEL_FILE),
+            _ => None,
+        }
     }
 }
 
@@ -245,6 +267,9 @@ impl Default for ControllerNode {
             checkpoint: None,
             save_to: None,
             dqn: None,
+            pid: None,
+            mpc: None,
+            maddpg: None,
         }
     }
 }
@@ -258,7 +283,7 @@ pub struct RecorderNode {
 }
 
 /// Controller kinds this build knows.
-pub const CONTROLLERS: &[&str] = &["schedule", "dqn", "none"];
+pub const CONTROLLERS: &[&str] = &["schedule", "dqn", "pid", "mpc", "maddpg", "none"];
 
 impl SwarmFile {
     /// Reads and validates a swarm file.
@@ -326,20 +351,32 @@ impl SwarmFile {
 
     fn validate_controller(&self) -> Result<()> {
         let c = &self.controller;
-        if c.dqn.is_some() && c.kind != "dqn" {
-            bail!(
-                "controller.dqn is set but controller.kind is {:?}: set kind = \"dqn\" or remove the section",
-                c.kind
-            );
-        }
-        if let Some(dqn) = &c.dqn {
-            if dqn.zones != self.zones.count as usize {
+        let zones = self.zones.count as usize;
+        let sections = [
+            ("dqn", c.dqn.is_some()),
+            ("pid", c.pid.is_some()),
+            ("mpc", c.mpc.is_some()),
+            ("maddpg", c.maddpg.is_some()),
+        ];
+        for (kind, present) in sections {
+            if present && c.kind != kind {
                 bail!(
-                    "controller.dqn.zones: {} but zones.count is {}",
-                    dqn.zones,
-                    self.zones.count
+                    "controller.{kind} is set but controller.kind is {:?}: set kind = \"{kind}\" or remove the section",
+                    c.kind
                 );
             }
+        }
+        let zones_match = |section: &str, n: usize| {
+            if n == zones {
+                Ok(())
+            } else {
+                Err(anyhow::anyhow!(
+                    "controller.{section}.zones: {n} but zones.count is {zones}"
+                ))
+            }
+        };
+        if let Some(dqn) = &c.dqn {
+            zones_match("dqn", dqn.zones)?;
             dqn.reward
                 .validate()
                 .map_err(|e| anyhow::anyhow!("controller.dqn.reward: {e}"))?;
@@ -347,22 +384,57 @@ impl SwarmFile {
                 .validate()
                 .map_err(|e| anyhow::anyhow!("controller.dqn.learner: {e}"))?;
         }
-        if c.kind == "dqn" && self.zones.count as usize > 16 {
+        if let Some(pid) = &c.pid {
+            zones_match("pid", pid.zones)?;
+            pid.validate()
+                .map_err(|e| anyhow::anyhow!("controller.pid: {e}"))?;
+        }
+        if let Some(mpc) = &c.mpc {
+            zones_match("mpc", mpc.zones)?;
+            mpc.validate()
+                .map_err(|e| anyhow::anyhow!("controller.mpc: {e}"))?;
+        }
+        if let Some(maddpg) = &c.maddpg {
+            zones_match("maddpg", maddpg.zones)?;
+            maddpg
+                .validate()
+                .map_err(|e| anyhow::anyhow!("controller.maddpg: {e}"))?;
+        }
+        let default_zones = vavswarm_agents::dqn::agent::DEFAULT_ZONES;
+        let needs_section = match c.kind.as_str() {
+            "dqn" => c.dqn.is_none(),
+            "pid" => c.pid.is_none(),
+            "mpc" => c.mpc.is_none(),
+            "maddpg" => c.maddpg.is_none(),
+            _ => false,
+        };
+        if needs_section && zones != default_zones {
             bail!(
-                "controller.kind = \"dqn\" picks one of 2^zones joint actions: {} zones is too many (at most 16)",
-                self.zones.count
+                "controller.kind = {:?} with zones.count = {zones}: give [controller.{}] with zones = {zones} (its default is {default_zones})",
+                c.kind,
+                c.kind
             );
         }
-        if let Some(dir) = &c.checkpoint
-            && !dir
-                .join(vavswarm_agents::dqn::checkpoint::META_FILE)
-                .is_file()
-        {
+        if matches!(c.kind.as_str(), "dqn" | "mpc") && zones > 16 {
             bail!(
-                "controller.checkpoint: {} holds no checkpoint (no {})",
-                dir.display(),
-                vavswarm_agents::dqn::checkpoint::META_FILE
+                "controller.kind = {:?} searches the 2^zones joint actions: {zones} zones is too many (at most 16)",
+                c.kind
             );
+        }
+        if let Some(dir) = &c.checkpoint {
+            let Some(file) = c.checkpoint_file() else {
+                bail!(
+                    "controller.checkpoint is set but a {:?} controller has no checkpoint",
+                    c.kind
+                );
+            };
+            if !dir.join(file).is_file() {
+                bail!(
+                    "controller.checkpoint: {} holds no {} checkpoint (no {file})",
+                    dir.display(),
+                    c.kind
+                );
+            }
         }
         Ok(())
     }

@@ -185,7 +185,7 @@ fn draw_run_figures(swarm: &SwarmFile, dir: &Path, week: Option<MonthDay>, title
             .collect(),
     };
     let (first, days) = week_of(swarm, week);
-    let drawn = week::from_steps_csv(&dir.join("steps.csv"), first, days, &names)
+    let drawn = week::from_steps_csv(dir.join("steps.csv"), first, days, &names)
         .map_err(anyhow::Error::from)
         .and_then(|mut series| {
             series.start_label = format!("{title}, from day {first}");
@@ -351,7 +351,7 @@ fn write_history(out: &Path, history: &[RunFigures]) -> Result<()> {
             evaluation: false,
         })
         .collect();
-    if let Err(e) = epochs::draw(&out.join("figures"), "epochs", &points) {
+    if let Err(e) = epochs::draw(out.join("figures"), "epochs", &points) {
         eprintln!("vavswarm: no epochs figure: {e}");
     }
     Ok(())

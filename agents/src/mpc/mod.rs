@@ -433,9 +433,42 @@ fn decisions(action: usize, n: usize) -> Vec<ZoneDecision> {
         .collect()
 }
 
+/// The file a saved MPC model goes into, inside its checkpoint folder.
+pub const MODEL_FILE: &str = "mpc-model.json";
+
+impl MpcController {
+    /// An MPC controlling with the model saved in checkpoint folder `dir` ([`MODEL_FILE`]).
+    pub fn load(config: MpcConfig, dir: &std::path::Path) -> Result<Self, MpcError> {
+        let path = dir.join(MODEL_FILE);
+        let json = std::fs::read_to_string(&path)
+            .map_err(|e| MpcError::Model(format!("cannot read {}: {e}", path.display())))?;
+        MpcController::with_model(config, ThermalModel::from_json(&json)?)
+    }
+}
+
 impl Controller for MpcController {
     fn name(&self) -> &str {
         "mpc"
+    }
+
+    fn report(&self) -> serde_json::Value {
+        serde_json::json!({
+            "identified": self.model.is_some(),
+            "identification": self.report,
+            "horizon_steps": self.config.horizon(),
+            "stats": self.stats,
+        })
+    }
+
+    fn save(&self, dir: &std::path::Path) -> Result<bool, String> {
+        let Some(model) = &self.model else {
+            return Ok(false);
+        };
+        let json = model.to_json().map_err(|e| e.to_string())?;
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let path = dir.join(MODEL_FILE);
+        std::fs::write(&path, json).map_err(|e| format!("{}: {e}", path.display()))?;
+        Ok(true)
     }
 
     fn start_episode(&mut self, _episode: u32) {

@@ -12,7 +12,10 @@ use anyhow::{Context, Result, anyhow, bail};
 use vavswarm_agents::controller::{
     Controller, ScheduleController, StepCollector, StepInputs, commands,
 };
-use vavswarm_agents::dqn::{DqnController, checkpoint};
+use vavswarm_agents::dqn::{self, DqnController};
+use vavswarm_agents::maddpg::{self, agent::MaddpgController};
+use vavswarm_agents::mpc::MpcController;
+use vavswarm_agents::pid::PidController;
 use vavswarm_proto::Topic;
 use vavswarm_proto::v1::episode_control::Kind;
 
@@ -25,28 +28,52 @@ const IDLE_EXIT: Duration = Duration::from_secs(600);
 /// The controller the swarm file asks for, from its checkpoint if it names one.
 fn controller_of(swarm: &SwarmFile) -> Result<Box<dyn Controller>> {
     let node = &swarm.controller;
-    match node.kind.as_str() {
-        "schedule" => Ok(Box::new(ScheduleController::default())),
+    let from = node.checkpoint.as_deref();
+    let loading =
+        |what: &str, dir: &Path| format!("cannot load the {what} checkpoint in {}", dir.display());
+    Ok(match node.kind.as_str() {
+        "schedule" => Box::new(ScheduleController::default()),
+        "pid" => Box::new(
+            PidController::new(node.pid.clone().unwrap_or_default()).map_err(|e| anyhow!(e))?,
+        ),
+        "mpc" => {
+            let config = node.mpc.clone().unwrap_or_default();
+            Box::new(match from {
+                Some(dir) => {
+                    MpcController::load(config, dir).with_context(|| loading("MPC", dir))?
+                }
+                None => MpcController::new(config)?,
+            })
+        }
         "dqn" => {
             let config = node.dqn_config();
-            let controller = match &node.checkpoint {
+            Box::new(match from {
                 Some(dir) => {
-                    let learner = checkpoint::load(dir).with_context(|| {
-                        format!("cannot load the DQN checkpoint in {}", dir.display())
-                    })?;
-                    tracing::info!(
-                        checkpoint = %dir.display(),
-                        gradient_steps = learner.updates(),
-                        "DQN resumed"
-                    );
+                    let learner =
+                        dqn::checkpoint::load(dir).with_context(|| loading("DQN", dir))?;
+                    tracing::info!(checkpoint = %dir.display(), gradient_steps = learner.updates(), "DQN resumed");
                     DqnController::with_learner(config, learner)?
                 }
                 None => DqnController::new(config)?,
-            };
-            Ok(Box::new(controller))
+            })
+        }
+        "maddpg" => {
+            let config = node.maddpg.clone().unwrap_or_default();
+            Box::new(match from {
+                Some(dir) => {
+                    // The checkpoint's own hyper-parameters; the swarm file decides only
+                    // whether it goes on learning.
+                    let learner =
+                        maddpg::checkpoint::load(dir).with_context(|| loading("MADDPG", dir))?;
+                    let mut c = MaddpgController::with_learner(learner);
+                    c.set_training(config.training);
+                    c
+                }
+                None => MaddpgController::new(config)?,
+            })
         }
         other => bail!("controller.kind {other:?} has no controller node"),
-    }
+    })
 }
 
 /// Time spent per step, µs: median and 99th percentile.
