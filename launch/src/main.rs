@@ -3,6 +3,7 @@
 mod baseline;
 mod bench;
 mod bus;
+mod compare;
 mod heat_transfer;
 mod launch;
 mod nodes;
@@ -49,6 +50,9 @@ enum Command {
     /// The frozen greedy policy of a checkpoint against the building schedule, for a full run
     /// period, on the training location and others.
     Evaluate(train::EvaluateArgs),
+    /// Every controller (schedule, PID, MPC, MADDPG, DQN) on the same scenario through the
+    /// swarm, learning ones trained then evaluated frozen: the paper's comparison table.
+    Compare(compare::CompareArgs),
     /// Benchmarks, measured as ratios against a baseline in the same run.
     Bench(bench::BenchArgs),
     /// One node of a swarm (started by `vavswarm launch`; see docs/swarm.md to run one by hand).
@@ -253,6 +257,7 @@ fn run(command: Command) -> Result<()> {
         }
         Command::Bench(args) => bench::run(args),
         Command::Train(args) => train::train(args),
+        Command::Compare(args) => compare::run(args),
         Command::Evaluate(args) => train::evaluate(args),
         Command::Launch(args) => {
             if launch::run(args)? {

@@ -352,20 +352,8 @@ impl SwarmFile {
     fn validate_controller(&self) -> Result<()> {
         let c = &self.controller;
         let zones = self.zones.count as usize;
-        let sections = [
-            ("dqn", c.dqn.is_some()),
-            ("pid", c.pid.is_some()),
-            ("mpc", c.mpc.is_some()),
-            ("maddpg", c.maddpg.is_some()),
-        ];
-        for (kind, present) in sections {
-            if present && c.kind != kind {
-                bail!(
-                    "controller.{kind} is set but controller.kind is {:?}: set kind = \"{kind}\" or remove the section",
-                    c.kind
-                );
-            }
-        }
+        // Sections of other kinds may stay (`vavswarm compare` takes each from one file);
+        // only the named kind's is used.
         let zones_match = |section: &str, n: usize| {
             if n == zones {
                 Ok(())

@@ -16,18 +16,17 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use serde::Serialize;
-use vavswarm_agents::dqn::checkpoint;
 use vavswarm_plant::model::FloorPlan;
 use vavswarm_plant::scenario::MonthDay;
 use vavswarm_report::{epochs, floor, week};
 
 use crate::output::write_json;
-use crate::swarm::SwarmFile;
+use crate::swarm::{ControllerNode, SwarmFile};
 
 #[derive(Args, Debug)]
 pub struct TrainArgs {
-    /// The swarm file: scenario, bus, timeouts, and `[controller.dqn]` for the DQN's
-    /// parameters (the controller kind is set to dqn).
+    /// The swarm file: scenario, bus, timeouts and the learning controller (dqn, maddpg or
+    /// mpc, with its section; a file without a controller trains the DQN).
     pub swarm: PathBuf,
     /// Epochs, each one full run period of the scenario.
     #[arg(long, default_value_t = 5)]
@@ -48,7 +47,7 @@ pub struct TrainArgs {
 pub struct EvaluateArgs {
     /// The swarm file of the training (its scenario is the training scenario).
     pub swarm: PathBuf,
-    /// The checkpoint to evaluate (a folder with learner.json), e.g. runs/x-train/epoch-5/checkpoint.
+    /// The checkpoint to evaluate, e.g. runs/x-train/epoch-5/checkpoint.
     #[arg(long)]
     pub checkpoint: PathBuf,
     /// Locations to evaluate on, comma-separated; the swarm file's own comes first if missing.
@@ -82,7 +81,7 @@ pub struct RunFigures {
     pub parameters: Option<u64>,
 }
 
-fn read_json(path: &Path) -> Result<serde_json::Value> {
+pub(crate) fn read_json(path: &Path) -> Result<serde_json::Value> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))
@@ -90,7 +89,7 @@ fn read_json(path: &Path) -> Result<serde_json::Value> {
 
 impl RunFigures {
     /// The figures of the run in `dir`, its saving against the baseline energy `baseline_mj`.
-    fn read(dir: &Path, baseline_mj: Option<f64>, seconds: f64) -> Result<RunFigures> {
+    pub(crate) fn read(dir: &Path, baseline_mj: Option<f64>, seconds: f64) -> Result<RunFigures> {
         let summary = read_json(&dir.join("summary.json"))?;
         let e = &summary["kpis"]["episodes"][0];
         let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
@@ -118,7 +117,7 @@ impl RunFigures {
 
 /// Runs `swarm` as a child `vavswarm launch` into `dir` (which must not hold a run yet);
 /// returns its wall time. The child's progress bar shows on this terminal.
-fn launch(swarm: &SwarmFile, dir: &Path, verbose_nodes: bool) -> Result<f64> {
+pub(crate) fn launch(swarm: &SwarmFile, dir: &Path, verbose_nodes: bool) -> Result<f64> {
     if dir.exists() {
         // A run that did not finish: start it again from scratch.
         std::fs::remove_dir_all(dir)
@@ -173,7 +172,7 @@ fn week_of(swarm: &SwarmFile, week: Option<MonthDay>) -> (u32, u32) {
 
 /// The monitor week and the floor map of a run, into `<dir>/figures`. A figure that cannot
 /// be drawn is reported, not fatal: the run's numbers stand without it.
-fn draw_run_figures(swarm: &SwarmFile, dir: &Path, week: Option<MonthDay>, title: &str) {
+pub(crate) fn draw_run_figures(swarm: &SwarmFile, dir: &Path, week: Option<MonthDay>, title: &str) {
     let figures = dir.join("figures");
     let plan = FloorPlan::builtin(&swarm.scenario.plan)
         .or_else(|_| FloorPlan::load(&swarm.scenario.plan))
@@ -215,7 +214,7 @@ fn draw_run_figures(swarm: &SwarmFile, dir: &Path, week: Option<MonthDay>, title
 }
 
 /// The schedule's run of `swarm`'s scenario in `dir`, reused when it is already there.
-fn baseline(swarm: &SwarmFile, dir: &Path, verbose_nodes: bool) -> Result<f64> {
+pub(crate) fn baseline(swarm: &SwarmFile, dir: &Path, verbose_nodes: bool) -> Result<f64> {
     let summary = dir.join("summary.json");
     if !summary.exists() {
         eprintln!("vavswarm: baseline: the building schedule on the same scenario");
@@ -230,21 +229,173 @@ fn baseline(swarm: &SwarmFile, dir: &Path, verbose_nodes: bool) -> Result<f64> {
         .with_context(|| format!("the baseline run in {} has no energy figure", dir.display()))
 }
 
-fn dqn_swarm(file: &Path) -> Result<SwarmFile> {
-    let mut swarm = SwarmFile::load(file)?;
-    if swarm.controller.kind != "dqn" && swarm.controller.kind != "schedule" {
-        bail!(
-            "{}: controller.kind is {:?}; train runs the DQN (kind = \"dqn\")",
-            file.display(),
-            swarm.controller.kind
-        );
+/// Switches the learning controller of `node` to training or frozen. The MPC has no such
+/// switch: without a model it identifies one (its "training"), with one it only controls.
+pub(crate) fn set_training(node: &mut ControllerNode, training: bool) {
+    match node.kind.as_str() {
+        "dqn" => {
+            let mut c = node.dqn_config();
+            c.training = training;
+            node.dqn = Some(c);
+        }
+        "maddpg" => {
+            let mut c = node.maddpg.clone().unwrap_or_default();
+            c.training = training;
+            node.maddpg = Some(c);
+        }
+        _ => {}
     }
-    swarm.controller.kind = "dqn".into();
+}
+
+/// Sets the seed of every random choice of `node`'s controller.
+pub(crate) fn set_seed(node: &mut ControllerNode, seed: u64) {
+    match node.kind.as_str() {
+        "dqn" => {
+            let mut c = node.dqn_config();
+            c.learner.seed = seed;
+            node.dqn = Some(c);
+        }
+        "maddpg" => {
+            let mut c = node.maddpg.clone().unwrap_or_default();
+            c.seed = seed;
+            node.maddpg = Some(c);
+        }
+        "mpc" => {
+            let mut c = node.mpc.clone().unwrap_or_default();
+            c.seed = seed;
+            node.mpc = Some(c);
+        }
+        _ => {}
+    }
+}
+
+/// Trains `template`'s controller for `epochs` epochs into `out/epoch-<n>` (resuming after the
+/// epochs already done), each against the baseline energy `baseline_mj`; writes the history
+/// and its figure. Returns each epoch's figures and the last checkpoint.
+pub(crate) fn train_epochs(
+    template: &SwarmFile,
+    out: &Path,
+    epochs: u32,
+    baseline_mj: f64,
+    week: Option<MonthDay>,
+    verbose_nodes: bool,
+) -> Result<(Vec<RunFigures>, PathBuf)> {
+    let mut history: Vec<RunFigures> = Vec::new();
+    let mut previous: Option<PathBuf> = template.controller.checkpoint.clone();
+    let Some(meta_file) = template.controller.checkpoint_file() else {
+        bail!(
+            "controller.kind {:?} does not learn",
+            template.controller.kind
+        );
+    };
+    for epoch in 1..=epochs {
+        let dir = out.join(format!("epoch-{epoch}"));
+        let done =
+            dir.join("summary.json").exists() && dir.join("checkpoint").join(meta_file).exists();
+        let seconds = if done {
+            eprintln!(
+                "vavswarm: {} is already done; resuming after it",
+                dir.display()
+            );
+            read_json(&dir.join("epoch.json"))
+                .ok()
+                .and_then(|v| v["seconds"].as_f64())
+                .unwrap_or(f64::NAN)
+        } else {
+            let mut swarm = template.clone();
+            swarm.name = format!("{}-e{epoch}", template.name);
+            set_training(&mut swarm.controller, true);
+            swarm.controller.checkpoint = previous.clone();
+            swarm.controller.save_to = None;
+            eprintln!(
+                "vavswarm: {} epoch {epoch}/{epochs}",
+                template.controller.kind
+            );
+            launch(&swarm, &dir, verbose_nodes)?
+        };
+        let figures = RunFigures::read(&dir, Some(baseline_mj), seconds)?;
+        write_json(&dir.join("epoch.json"), &figures)?;
+        println!(
+            "{} epoch {epoch}: saving {:.2} %, outside 71-74 F {:.2} %, outside 68-77 F {:.2} %, humidity {:.2} %, reward {:.3}/step, {:.0} s",
+            template.controller.kind,
+            figures.saving_pct.unwrap_or(f64::NAN),
+            figures.temperature_violation_pct,
+            figures.temperature_violation_relaxed_pct,
+            figures.humidity_violation_pct,
+            figures.mean_reward,
+            seconds
+        );
+        draw_run_figures(template, &dir, week, &format!("epoch {epoch}"));
+        history.push(figures);
+        previous = Some(dir.join("checkpoint"));
+        write_history(out, &history)?;
+        if template.controller.kind == "mpc" {
+            // Identification is its only learning: one epoch is all it has.
+            break;
+        }
+    }
+    let last = previous.context("no epoch ran")?;
+    Ok((history, last))
+}
+
+/// The frozen controller of `checkpoint` run once into `dir` (reused if already there).
+pub(crate) fn evaluate_frozen(
+    template: &SwarmFile,
+    checkpoint: &Path,
+    dir: &Path,
+    baseline_mj: f64,
+    week: Option<MonthDay>,
+    verbose_nodes: bool,
+) -> Result<RunFigures> {
+    let seconds = if dir.join("summary.json").exists() {
+        read_json(&dir.join("epoch.json"))
+            .ok()
+            .and_then(|v| v["seconds"].as_f64())
+            .unwrap_or(f64::NAN)
+    } else {
+        let mut swarm = template.clone();
+        swarm.name = format!("{}-eval", template.name);
+        set_training(&mut swarm.controller, false);
+        swarm.controller.checkpoint = Some(checkpoint.to_path_buf());
+        // A frozen run has nothing new to save; keep its folder free of a misleading copy.
+        swarm.controller.save_to = Some(dir.join("frozen-checkpoint"));
+        eprintln!(
+            "vavswarm: frozen {} in {}",
+            template.controller.kind, template.scenario.location
+        );
+        launch(&swarm, dir, verbose_nodes)?
+    };
+    let figures = RunFigures::read(dir, Some(baseline_mj), seconds)?;
+    write_json(&dir.join("epoch.json"), &figures)?;
+    draw_run_figures(
+        template,
+        dir,
+        week,
+        &format!(
+            "frozen {}, {}",
+            template.controller.kind, template.scenario.location
+        ),
+    );
+    Ok(figures)
+}
+
+/// The swarm file of a training: its controller must learn (dqn, maddpg or mpc); a file
+/// without a controller section trains the DQN.
+fn learning_swarm(file: &Path) -> Result<SwarmFile> {
+    let mut swarm = SwarmFile::load(file)?;
+    match swarm.controller.kind.as_str() {
+        "dqn" | "maddpg" | "mpc" => {}
+        "schedule" if swarm.controller.dqn.is_none() => swarm.controller.kind = "dqn".into(),
+        other => bail!(
+            "{}: controller.kind is {other:?}, which does not learn; use dqn, maddpg or mpc",
+            file.display()
+        ),
+    }
     swarm.run_id = None;
     Ok(swarm)
 }
 
-fn absolute(path: &Path) -> Result<PathBuf> {
+pub(crate) fn absolute(path: &Path) -> Result<PathBuf> {
     std::path::absolute(path).with_context(|| format!("bad path {}", path.display()))
 }
 
@@ -252,7 +403,7 @@ pub fn train(args: TrainArgs) -> Result<()> {
     if args.epochs == 0 {
         bail!("--epochs must be at least 1");
     }
-    let template = dqn_swarm(&args.swarm)?;
+    let template = learning_swarm(&args.swarm)?;
     let out = absolute(
         &args
             .out
@@ -268,51 +419,18 @@ pub fn train(args: TrainArgs) -> Result<()> {
         baseline_mj
     );
 
-    let mut history: Vec<RunFigures> = Vec::new();
-    let mut previous: Option<PathBuf> = template.controller.checkpoint.clone();
-    for epoch in 1..=args.epochs {
-        let dir = out.join(format!("epoch-{epoch}"));
-        let done = dir.join("summary.json").exists()
-            && dir.join("checkpoint").join(checkpoint::META_FILE).exists();
-        let seconds = if done {
-            eprintln!("vavswarm: epoch {epoch} is already done; resuming after it");
-            read_json(&dir.join("epoch.json"))
-                .ok()
-                .and_then(|v| v["seconds"].as_f64())
-                .unwrap_or(f64::NAN)
-        } else {
-            let mut swarm = template.clone();
-            swarm.name = format!("{}-e{epoch}", template.name);
-            let mut dqn = swarm.controller.dqn_config();
-            dqn.training = true;
-            swarm.controller.dqn = Some(dqn);
-            swarm.controller.checkpoint = previous.clone();
-            swarm.controller.save_to = None;
-            eprintln!("vavswarm: epoch {epoch}/{}", args.epochs);
-            launch(&swarm, &dir, args.verbose_nodes)?
-        };
-        let figures = RunFigures::read(&dir, Some(baseline_mj), seconds)?;
-        write_json(&dir.join("epoch.json"), &figures)?;
-        println!(
-            "epoch {epoch}: saving {:.2} %, outside 71-74 F {:.2} %, outside 68-77 F {:.2} %, humidity {:.2} %, reward {:.3}/step, {:.0} s",
-            figures.saving_pct.unwrap_or(f64::NAN),
-            figures.temperature_violation_pct,
-            figures.temperature_violation_relaxed_pct,
-            figures.humidity_violation_pct,
-            figures.mean_reward,
-            seconds
-        );
-        draw_run_figures(&template, &dir, args.week, &format!("epoch {epoch}"));
-        history.push(figures);
-        previous = Some(dir.join("checkpoint"));
-        write_history(&out, &history)?;
-    }
+    let (_, last) = train_epochs(
+        &template,
+        &out,
+        args.epochs,
+        baseline_mj,
+        args.week,
+        args.verbose_nodes,
+    )?;
     println!(
         "trained: {} (checkpoint of the last epoch: {})",
         out.display(),
-        previous
-            .map(|p| p.display().to_string())
-            .unwrap_or_default()
+        last.display()
     );
     Ok(())
 }
@@ -362,14 +480,20 @@ fn write_history(out: &Path, history: &[RunFigures]) -> Result<()> {
 struct EvaluationRow {
     location: String,
     baseline: RunFigures,
-    dqn: RunFigures,
+    frozen: RunFigures,
 }
 
 pub fn evaluate(args: EvaluateArgs) -> Result<()> {
-    let template = dqn_swarm(&args.swarm)?;
+    let template = learning_swarm(&args.swarm)?;
     let checkpoint_dir = absolute(&args.checkpoint)?;
-    let meta = checkpoint::read_meta(&checkpoint_dir)
-        .with_context(|| format!("{} holds no DQN checkpoint", checkpoint_dir.display()))?;
+    let meta_file = template.controller.checkpoint_file().unwrap_or_default();
+    if !checkpoint_dir.join(meta_file).is_file() {
+        bail!(
+            "{} holds no {} checkpoint (no {meta_file})",
+            checkpoint_dir.display(),
+            template.controller.kind
+        );
+    }
     let out = absolute(&args.out.clone().unwrap_or_else(|| {
         checkpoint_dir
             .parent()
@@ -382,9 +506,9 @@ pub fn evaluate(args: EvaluateArgs) -> Result<()> {
         locations.insert(0, template.scenario.location.clone());
     }
     eprintln!(
-        "vavswarm: evaluating the frozen policy of {} ({} gradient steps) on {} into {}",
+        "vavswarm: evaluating the frozen {} of {} on {} into {}",
+        template.controller.kind,
         checkpoint_dir.display(),
-        meta.updates,
         locations.join(", "),
         out.display()
     );
@@ -396,27 +520,25 @@ pub fn evaluate(args: EvaluateArgs) -> Result<()> {
         let here = out.join(location.replace(['/', '\\', '.'], "_"));
         let baseline_mj = baseline(&swarm, &here.join("baseline"), args.verbose_nodes)?;
         let base = RunFigures::read(&here.join("baseline"), Some(baseline_mj), f64::NAN)?;
-        let dir = here.join("dqn");
-        let seconds = if dir.join("summary.json").exists() {
-            f64::NAN
-        } else {
-            swarm.name = format!("{}-eval", template.name);
-            let mut dqn = swarm.controller.dqn_config();
-            dqn.training = false;
-            swarm.controller.dqn = Some(dqn);
-            swarm.controller.checkpoint = Some(checkpoint_dir.clone());
-            eprintln!("vavswarm: frozen DQN in {location}");
-            launch(&swarm, &dir, args.verbose_nodes)?
-        };
-        let dqn = RunFigures::read(&dir, Some(baseline_mj), seconds)?;
-        draw_run_figures(&swarm, &dir, args.week, &format!("frozen DQN, {location}"));
+        let frozen = evaluate_frozen(
+            &swarm,
+            &checkpoint_dir,
+            &here.join("dqn"),
+            baseline_mj,
+            args.week,
+            args.verbose_nodes,
+        )?;
         rows.push(EvaluationRow {
             location: location.clone(),
             baseline: base,
-            dqn,
+            frozen,
         });
     }
-    let table = evaluation_table(&rows, &template.scenario.location);
+    let table = evaluation_table(
+        &rows,
+        &template.scenario.location,
+        &template.controller.kind,
+    );
     std::fs::create_dir_all(&out)?;
     std::fs::write(out.join("evaluation.md"), &table)?;
     write_json(&out.join("evaluation.json"), &rows)?;
@@ -424,7 +546,8 @@ pub fn evaluate(args: EvaluateArgs) -> Result<()> {
     Ok(())
 }
 
-fn evaluation_table(rows: &[EvaluationRow], trained_on: &str) -> String {
+fn evaluation_table(rows: &[EvaluationRow], trained_on: &str, kind: &str) -> String {
+    let frozen_name = format!("{kind}, frozen");
     let mut t = String::from(
         "| location | controller | HVAC MJ | saving % | outside 71-74 F % | outside 68-77 F % | humidity % | policy flips | K.h per zone |\n|---|---|---:|---:|---:|---:|---:|---:|---:|\n",
     );
@@ -434,7 +557,10 @@ fn evaluation_table(rows: &[EvaluationRow], trained_on: &str) -> String {
         } else {
             format!("{} (unseen)", row.location)
         };
-        for (name, f) in [("schedule", &row.baseline), ("DQN, frozen", &row.dqn)] {
+        for (name, f) in [
+            ("schedule", &row.baseline),
+            (frozen_name.as_str(), &row.frozen),
+        ] {
             t.push_str(&format!(
                 "| {place} | {name} | {:.0} | {} | {:.2} | {:.2} | {:.2} | {} | {:.1} |\n",
                 f.hvac_mj,

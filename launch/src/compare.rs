@@ -1,0 +1,421 @@
+//! `vavswarm compare`: every controller on the same scenario through the same swarm — the
+//! schedule and the PID once, the learning ones (MPC, MADDPG, DQN) trained and then
+//! evaluated frozen, with several seeds — and the paper's comparison table with our row
+//! beside theirs.
+//!
+//! Layout: `<out>/baseline/` (the schedule), `<out>/pid/`, and per learning controller and
+//! seed `<out>/<kind>/seed-<s>/{epoch-<n>,frozen}/`; the table as `compare.md`, `.csv`,
+//! `.json`, and `figures/compare.{png,svg}`. Runs already in the folder are reused, so an
+//! interrupted comparison resumes.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Result, bail};
+use clap::Args;
+use serde::Serialize;
+use vavswarm_plant::scenario::MonthDay;
+use vavswarm_report::compare::{self as figure, CompareRow};
+
+use crate::output::write_json;
+use crate::swarm::SwarmFile;
+use crate::train::{self, RunFigures};
+
+#[derive(Args, Debug)]
+pub struct CompareArgs {
+    /// The swarm file giving the scenario, bus and timeouts (and, optionally, each
+    /// controller's section: [controller.dqn], [controller.pid], ...).
+    pub swarm: PathBuf,
+    /// Controllers to compare, in table order.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "schedule,pid,mpc,maddpg,dqn"
+    )]
+    pub controllers: Vec<String>,
+    /// Training epochs of MADDPG and the DQN (the MPC identifies once).
+    #[arg(long, default_value_t = 5)]
+    pub epochs: u32,
+    /// Seeds of each learning controller (1, 2, ...).
+    #[arg(long, default_value_t = 3)]
+    pub seeds: u32,
+    /// The comparison folder (default: runs/<name>-compare).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[arg(long)]
+    pub week: Option<MonthDay>,
+    #[arg(long)]
+    pub verbose_nodes: bool,
+}
+
+/// A figure over seeds: their mean and half their range (0 with one seed).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Spread {
+    pub mean: f64,
+    pub half_range: f64,
+}
+
+impl Spread {
+    fn of(values: impl IntoIterator<Item = f64>) -> Spread {
+        let v: Vec<f64> = values.into_iter().filter(|x| x.is_finite()).collect();
+        if v.is_empty() {
+            return Spread {
+                mean: f64::NAN,
+                half_range: f64::NAN,
+            };
+        }
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        let (lo, hi) = v
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+                (lo.min(*x), hi.max(*x))
+            });
+        Spread {
+            mean,
+            half_range: (hi - lo) / 2.0,
+        }
+    }
+
+    fn show(&self, digits: usize) -> String {
+        if !self.mean.is_finite() {
+            "-".into()
+        } else if self.half_range > 0.0 {
+            format!(
+                "{:.digits$} ± {:.digits$}",
+                self.mean,
+                self.half_range,
+                digits = digits
+            )
+        } else {
+            format!("{:.digits$}", self.mean, digits = digits)
+        }
+    }
+}
+
+/// One row of our table.
+#[derive(Debug, Serialize)]
+pub struct Row {
+    pub controller: String,
+    pub seeds: usize,
+    pub saving_pct: Spread,
+    pub violation_pct: Spread,
+    pub violation_relaxed_pct: Spread,
+    pub humidity_violation_pct: Spread,
+    pub signal_changes: Spread,
+    /// Wall time of one training epoch (the run itself for non-learning controllers), min.
+    pub epoch_minutes: Spread,
+    /// Epochs trained.
+    pub epochs: u32,
+    /// Training time until the epoch whose reward is within 5 % of the last one, min.
+    pub convergence_minutes: Spread,
+    pub parameters: Option<u64>,
+    /// The evaluated (frozen) runs behind the row.
+    pub runs: Vec<RunFigures>,
+}
+
+/// The first epoch whose mean reward is within 5 % of the last epoch's, and the training
+/// minutes up to it.
+fn convergence_minutes(history: &[RunFigures]) -> f64 {
+    let Some(last) = history.last() else {
+        return f64::NAN;
+    };
+    let target = last.mean_reward;
+    let mut minutes = 0.0;
+    for epoch in history {
+        minutes += epoch.seconds / 60.0;
+        if (epoch.mean_reward - target).abs() <= 0.05 * target.abs() {
+            return minutes;
+        }
+    }
+    minutes
+}
+
+fn row(
+    controller: &str,
+    epochs: u32,
+    runs: Vec<RunFigures>,
+    epoch_s: Vec<f64>,
+    conv: Vec<f64>,
+) -> Row {
+    let over = |f: &dyn Fn(&RunFigures) -> f64| Spread::of(runs.iter().map(f));
+    Row {
+        controller: controller.to_string(),
+        seeds: runs.len(),
+        saving_pct: over(&|r| r.saving_pct.unwrap_or(f64::NAN)),
+        violation_pct: over(&|r| r.temperature_violation_pct),
+        violation_relaxed_pct: over(&|r| r.temperature_violation_relaxed_pct),
+        humidity_violation_pct: over(&|r| r.humidity_violation_pct),
+        signal_changes: over(&|r| r.signal_changes as f64),
+        epoch_minutes: Spread::of(epoch_s.into_iter().map(|s| s / 60.0)),
+        epochs,
+        convergence_minutes: Spread::of(conv),
+        parameters: runs.iter().find_map(|r| r.parameters),
+        runs,
+    }
+}
+
+pub fn run(args: CompareArgs) -> Result<()> {
+    let template = {
+        let mut s = SwarmFile::load(&args.swarm)?;
+        s.run_id = None;
+        s
+    };
+    for c in &args.controllers {
+        if !["schedule", "pid", "mpc", "maddpg", "dqn"].contains(&c.as_str()) {
+            bail!("--controllers: {c:?} is not one of schedule, pid, mpc, maddpg, dqn");
+        }
+    }
+    if args.seeds == 0 || args.epochs == 0 {
+        bail!("--seeds and --epochs must be at least 1");
+    }
+    let out = train::absolute(
+        &args
+            .out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-compare", template.name))),
+    )?;
+    std::fs::create_dir_all(&out)?;
+    let baseline_dir = out.join("baseline");
+    let baseline_mj = train::baseline(&template, &baseline_dir, args.verbose_nodes)?;
+    let with_kind = |kind: &str| {
+        let mut s = template.clone();
+        let keep = s.controller.clone();
+        s.controller = crate::swarm::ControllerNode {
+            kind: kind.to_string(),
+            restart: keep.restart,
+            dqn: keep.dqn.filter(|_| kind == "dqn"),
+            pid: keep.pid.filter(|_| kind == "pid"),
+            mpc: keep.mpc.filter(|_| kind == "mpc"),
+            maddpg: keep.maddpg.filter(|_| kind == "maddpg"),
+            ..Default::default()
+        };
+        s.name = format!("{}-{kind}", template.name);
+        s
+    };
+
+    let mut rows = Vec::new();
+    for kind in &args.controllers {
+        eprintln!("vavswarm: compare: {kind}");
+        match kind.as_str() {
+            "schedule" => {
+                let base = RunFigures::read(&baseline_dir, Some(baseline_mj), f64::NAN)?;
+                let seconds = train::read_json(&baseline_dir.join("plant.json"))
+                    .ok()
+                    .and_then(|p| p["seconds"].as_f64())
+                    .unwrap_or(f64::NAN);
+                rows.push(row(kind, 0, vec![base], vec![seconds], vec![]));
+            }
+            "pid" => {
+                let dir = out.join("pid");
+                let seconds = if dir.join("summary.json").exists() {
+                    f64::NAN
+                } else {
+                    train::launch(&with_kind("pid"), &dir, args.verbose_nodes)?
+                };
+                let figures = RunFigures::read(&dir, Some(baseline_mj), seconds)?;
+                train::draw_run_figures(&template, &dir, args.week, "PID");
+                rows.push(row(kind, 0, vec![figures], vec![seconds], vec![]));
+            }
+            learning => {
+                let (mut runs, mut epoch_s, mut conv) = (Vec::new(), Vec::new(), Vec::new());
+                for seed in 1..=u64::from(args.seeds) {
+                    let mut swarm = with_kind(learning);
+                    train::set_seed(&mut swarm.controller, seed);
+                    let here = out.join(learning).join(format!("seed-{seed}"));
+                    let (history, last) = train::train_epochs(
+                        &swarm,
+                        &here,
+                        args.epochs,
+                        baseline_mj,
+                        args.week,
+                        args.verbose_nodes,
+                    )?;
+                    epoch_s.extend(history.iter().map(|h| h.seconds));
+                    conv.push(convergence_minutes(&history));
+                    runs.push(train::evaluate_frozen(
+                        &swarm,
+                        &last,
+                        &here.join("frozen"),
+                        baseline_mj,
+                        args.week,
+                        args.verbose_nodes,
+                    )?);
+                }
+                let epochs = if learning == "mpc" { 1 } else { args.epochs };
+                rows.push(row(learning, epochs, runs, epoch_s, conv));
+            }
+        }
+    }
+    write_outputs(&out, &template, &rows)
+}
+
+/// The paper's table (Wang et al., comparison of methods): saving %, temperature violation
+/// %, humidity violation %, total signal change, time per epoch (min), time to convergence
+/// (min), parameters.
+/// controller, saving, violation, humidity, signal change, min/epoch, min to converge, parameters.
+type PaperRow = (
+    &'static str,
+    &'static str,
+    &'static str,
+    &'static str,
+    &'static str,
+    &'static str,
+    &'static str,
+    &'static str,
+);
+
+const PAPER: &[PaperRow] = &[
+    ("schedule", "-", "3.68", "2.42", "9,776", "2.09", "-", "-"),
+    ("pid", "28.64", "2.30", "2.94", "41,076", "3.18", "-", "-"),
+    ("mpc", "38.16", "1.77", "2.68", "46,022", "66.34", "-", "-"),
+    (
+        "maddpg",
+        "31.15",
+        "1.11",
+        "2.71",
+        "30,676",
+        "47.66",
+        "142.98",
+        "17,410 × 12",
+    ),
+    (
+        "dqn", "37.48", "0.64", "2.45", "36,057", "7.75", "38.75", "18,818",
+    ),
+];
+
+fn write_outputs(out: &Path, template: &SwarmFile, rows: &[Row]) -> Result<()> {
+    let s = &template.scenario;
+    let mut md = format!(
+        "# Controller comparison: {} ({}), {}, {}–{}, {} steps an hour\n\n\
+         Saving against the building schedule of the same scenario and harness; violations are \
+         shares of working-hour zone-steps outside 71–74 °F (and 68–77 °F); learning controllers \
+         are evaluated frozen after training; ± is half the range over seeds.\n\n\
+         | controller | source | saving % | outside 71-74 °F % | outside 68-77 °F % | humidity % | signal changes | min/epoch | epochs | min to converge | parameters |\n\
+         |---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        s.plan,
+        s.variant
+            .map(|v| format!("{v:?}").to_lowercase())
+            .unwrap_or_else(|| "the plan's own variant".into()),
+        s.location,
+        s.run_period.begin,
+        s.run_period.end,
+        s.steps_per_hour
+    );
+    let mut csv = String::from(
+        "controller,seeds,saving_pct,saving_spread,violation_pct,violation_relaxed_pct,humidity_violation_pct,signal_changes,epoch_minutes,epochs,convergence_minutes,parameters\n",
+    );
+    for r in rows {
+        md.push_str(&format!(
+            "| {} | vavswarm ({} seed{}) | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            r.controller,
+            r.seeds,
+            if r.seeds == 1 { "" } else { "s" },
+            if r.controller == "schedule" {
+                "-".into()
+            } else {
+                r.saving_pct.show(2)
+            },
+            r.violation_pct.show(2),
+            r.violation_relaxed_pct.show(2),
+            r.humidity_violation_pct.show(2),
+            r.signal_changes.show(0),
+            r.epoch_minutes.show(2),
+            r.epochs,
+            r.convergence_minutes.show(2),
+            r.parameters
+                .map(|p| crate::output::thousands(p as f64))
+                .unwrap_or_else(|| "-".into())
+        ));
+        if let Some(p) = PAPER.iter().find(|p| p.0 == r.controller) {
+            md.push_str(&format!(
+                "| {} | paper | {} | {} | - | {} | {} | {} | - | {} | {} |\n",
+                p.0, p.1, p.2, p.3, p.4, p.5, p.6, p.7
+            ));
+        }
+        csv.push_str(&format!(
+            "{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.0},{:.2},{},{:.2},{}\n",
+            r.controller,
+            r.seeds,
+            r.saving_pct.mean,
+            r.saving_pct.half_range,
+            r.violation_pct.mean,
+            r.violation_relaxed_pct.mean,
+            r.humidity_violation_pct.mean,
+            r.signal_changes.mean,
+            r.epoch_minutes.mean,
+            r.epochs,
+            r.convergence_minutes.mean,
+            r.parameters.map(|p| p.to_string()).unwrap_or_default()
+        ));
+    }
+    md.push_str(
+        "\nThe paper's violation column is its only one; which band it used is not stated \
+         (its figures match the relaxed band best). Its times are on an i9 with an RTX 3090.\n",
+    );
+    std::fs::write(out.join("compare.md"), &md)?;
+    std::fs::write(out.join("compare.csv"), csv)?;
+    write_json(&out.join("compare.json"), &rows)?;
+    let bars: Vec<CompareRow> = rows
+        .iter()
+        .map(|r| CompareRow {
+            name: r.controller.clone(),
+            energy_saving_pct: if r.controller == "schedule" {
+                0.0
+            } else {
+                r.saving_pct.mean
+            },
+            saving_spread: (r.seeds > 1).then_some(r.saving_pct.half_range),
+            temperature_violation_pct: r.violation_pct.mean,
+            temperature_violation_relaxed_pct: r.violation_relaxed_pct.mean,
+        })
+        .collect();
+    if let Err(e) = figure::draw(out.join("figures"), "compare", &bars) {
+        eprintln!("vavswarm: no comparison figure: {e}");
+    }
+    print!("{md}");
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spread_is_mean_and_half_range() {
+        let s = Spread::of([30.0, 34.0, 32.0, f64::NAN]);
+        assert_eq!((s.mean, s.half_range), (32.0, 2.0));
+        assert_eq!(s.show(1), "32.0 ± 2.0");
+        assert_eq!(Spread::of([5.0]).show(2), "5.00");
+        assert_eq!(Spread::of([]).show(2), "-");
+    }
+
+    fn epoch(reward: f64, seconds: f64) -> RunFigures {
+        RunFigures {
+            run_folder: PathBuf::new(),
+            hvac_mj: 0.0,
+            saving_pct: None,
+            temperature_violation_pct: 0.0,
+            temperature_violation_relaxed_pct: 0.0,
+            humidity_violation_pct: 0.0,
+            signal_changes: 0,
+            discomfort_kh: 0.0,
+            mean_reward: reward,
+            missed_zone_steps: 0,
+            steps: 0,
+            seconds,
+            parameters: None,
+        }
+    }
+
+    #[test]
+    fn convergence_is_the_first_epoch_near_the_last_reward() {
+        let history = [
+            epoch(-20.0, 60.0),
+            epoch(-12.0, 60.0),
+            epoch(-10.2, 60.0),
+            epoch(-10.0, 60.0),
+        ];
+        // -10.2 is within 5 % of -10.0: three epochs, three minutes.
+        assert_eq!(convergence_minutes(&history), 3.0);
+        assert!(convergence_minutes(&[]).is_nan());
+    }
+}
