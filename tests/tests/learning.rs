@@ -1,0 +1,187 @@
+//! The learning controllers on the live swarm: `vavswarm train` (epochs resumed from
+//! checkpoints), `vavswarm evaluate` (the frozen policy), and `vavswarm compare` running every
+//! controller through the same swarm, each for two simulated days.
+
+use std::path::{Path, PathBuf};
+use std::process::Output;
+
+use vavswarm_tests::vavswarm;
+
+const STEPS: u64 = 2 * 24 * 12;
+
+fn swarm_file(dir: &Path, name: &str, controller: &str) -> PathBuf {
+    let path = dir.join(format!("{name}.toml"));
+    let text = format!(
+        "name = \"{name}\"\n[scenario]\nplan = \"plan-a\"\nvariant = \"open\"\nlocation = \"greenville\"\n\
+         run_period = {{ begin = \"07-06\", end = \"07-07\" }}\n{controller}\n"
+    );
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn ok(output: Output) -> String {
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+    assert!(
+        output.status.success(),
+        "{}\n{stdout}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    stdout
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+fn episode(run: &Path) -> serde_json::Value {
+    json(&run.join("summary.json"))["kpis"]["episodes"][0].clone()
+}
+
+#[test]
+fn the_dqn_trains_epoch_after_epoch_resumes_and_is_evaluated_frozen() {
+    let dir = tempfile::tempdir().unwrap();
+    // A small learning start so two days teach it something; the rest is the paper's.
+    let swarm = swarm_file(
+        dir.path(),
+        "dqn-test",
+        "[controller]\nkind = \"dqn\"\n[controller.dqn.learner]\nlearning_starts = 64\nbatch_size = 32\nseed = 3\n",
+    );
+    let out = dir.path().join("train");
+    let train = |epochs: &str| {
+        vavswarm()
+            .args(["train", "--epochs", epochs, "--out"])
+            .arg(&out)
+            .arg(&swarm)
+            .output()
+            .unwrap()
+    };
+    let printed = ok(train("2"));
+    assert!(printed.contains("dqn epoch 2:"), "{printed}");
+
+    let first = json(&out.join("epoch-1/controller.json"));
+    let second = json(&out.join("epoch-2/controller.json"));
+    let updates = |c: &serde_json::Value| c["controller"]["gradient_steps"].as_u64().unwrap();
+    // One gradient step per control step once 64 transitions are in; the second epoch
+    // starts from the first one's checkpoint, replay included, so it learns from its start.
+    assert_eq!(updates(&first), STEPS - 1 - 64 + 1);
+    assert_eq!(updates(&second), updates(&first) + STEPS);
+    assert_eq!(
+        second["started_from"].as_str().map(PathBuf::from),
+        Some(out.join("epoch-1/checkpoint"))
+    );
+    assert_eq!(
+        second["controller"]["replay_len"].as_u64(),
+        Some(2 * (STEPS - 1))
+    );
+    for epoch in ["epoch-1", "epoch-2"] {
+        let e = episode(&out.join(epoch));
+        assert_eq!(e["steps"].as_u64(), Some(STEPS), "{epoch}");
+        assert_eq!(e["missed_zone_steps"].as_u64(), Some(0), "{epoch}");
+        // The DQN commands comfort policies: flips are counted.
+        assert!(e["signal_changes"].as_u64().unwrap() > 0, "{epoch}");
+        assert!(out.join(epoch).join("figures/week.png").is_file());
+    }
+    let csv = std::fs::read_to_string(out.join("epochs.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3, "{csv}");
+    assert!(out.join("figures/epochs.png").is_file());
+    assert!(out.join("figures/epochs.svg").is_file());
+    // The reward column is the paper's terms on each record: never positive.
+    let steps = std::fs::read_to_string(out.join("epoch-2/steps.csv")).unwrap();
+    let rewards: Vec<f64> = steps
+        .lines()
+        .skip(1)
+        .map(|l| l.rsplit(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(rewards.len() as u64, STEPS);
+    assert!(rewards.iter().all(|r| *r <= 0.0) && rewards.iter().any(|r| *r < 0.0));
+
+    // Asking for the same epochs again does nothing new.
+    let again = ok(train("2"));
+    assert!(again.contains("dqn epoch 2:"), "{again}");
+    assert_eq!(
+        updates(&json(&out.join("epoch-2/controller.json"))),
+        updates(&second)
+    );
+
+    // Frozen: greedy, no learning, the checkpoint untouched.
+    let eval_out = dir.path().join("eval");
+    let table = ok(vavswarm()
+        .args(["evaluate", "--locations", "greenville", "--checkpoint"])
+        .arg(out.join("epoch-2/checkpoint"))
+        .arg("--out")
+        .arg(&eval_out)
+        .arg(&swarm)
+        .output()
+        .unwrap());
+    assert!(table.contains("dqn, frozen"), "{table}");
+    let frozen = json(&eval_out.join("greenville/dqn/controller.json"));
+    assert_eq!(frozen["controller"]["training"], false);
+    assert_eq!(updates(&frozen), updates(&second));
+    assert_eq!(frozen["controller"]["stats"]["transitions"].as_u64(), Some(0));
+    assert!(eval_out.join("evaluation.md").is_file());
+    assert_eq!(
+        episode(&eval_out.join("greenville/dqn"))["steps"].as_u64(),
+        Some(STEPS)
+    );
+}
+
+#[test]
+fn every_controller_runs_through_the_swarm_and_compare_writes_the_table() {
+    let dir = tempfile::tempdir().unwrap();
+    // The MPC identifies on the first day and is checked on the last six hours of it.
+    let swarm = swarm_file(
+        dir.path(),
+        "cmp-test",
+        "[controller]\nkind = \"schedule\"\n[controller.mpc]\nidentification_days = 1.0\nholdout_days = 0.25\n\
+         [controller.maddpg]\nlearning_starts = 64\nbatch_size = 32\nactor_hidden = [32]\ncritic_hidden = [32]\n",
+    );
+    let out = dir.path().join("cmp");
+    let table = ok(vavswarm()
+        .args(["compare", "--seeds", "1", "--epochs", "1", "--out"])
+        .arg(&out)
+        .arg(&swarm)
+        .output()
+        .unwrap());
+    for kind in ["schedule", "pid", "mpc", "maddpg", "dqn"] {
+        assert!(
+            table.contains(&format!("| {kind} | vavswarm")),
+            "{kind}: {table}"
+        );
+        assert!(table.contains(&format!("| {kind} | paper")), "{kind}: {table}");
+    }
+    let runs = [
+        "baseline",
+        "pid",
+        "mpc/seed-1/frozen",
+        "maddpg/seed-1/frozen",
+        "dqn/seed-1/frozen",
+    ];
+    for run in runs {
+        let e = episode(&out.join(run));
+        assert_eq!(e["steps"].as_u64(), Some(STEPS), "{run}");
+        assert_eq!(e["missed_zone_steps"].as_u64(), Some(0), "{run}");
+        assert_eq!(e["fallback_zone_steps"].as_u64(), Some(0), "{run}");
+        let mj = e["energy"]["hvac_mj"].as_f64().unwrap();
+        // Two July days of this office: hundreds of MJ, whoever controls it.
+        assert!((100.0..3000.0).contains(&mj), "{run}: {mj} MJ");
+        let violation = e["comfort"]["violation_pct"].as_f64().unwrap();
+        assert!((0.0..=100.0).contains(&violation), "{run}: {violation}");
+    }
+    // The schedule sends set points, the others comfort policies.
+    assert_eq!(episode(&out.join("baseline"))["signal_changes"], 0);
+    assert!(episode(&out.join("pid"))["signal_changes"].as_u64().unwrap() > 0);
+    // The MPC identified a model on the bus data and reported its held-out error.
+    let mpc = json(&out.join("mpc/seed-1/epoch-1/controller.json"));
+    let rmse = mpc["controller"]["identification"]["held_out"]["temperature_rmse_f"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("no identification report: {mpc}"));
+    assert!(rmse.is_finite() && rmse < 5.0, "{rmse}");
+    assert!(out.join("mpc/seed-1/epoch-1/checkpoint/mpc-model.json").is_file());
+    // The learning controllers report their size; MADDPG's critics see all agents.
+    let maddpg = json(&out.join("maddpg/seed-1/frozen/controller.json"));
+    assert!(maddpg["controller"]["parameters"].as_u64().unwrap() > 0);
+    for file in ["compare.md", "compare.csv", "compare.json", "figures/compare.png"] {
+        assert!(out.join(file).is_file(), "{file}");
+    }
+}
