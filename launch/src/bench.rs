@@ -37,6 +37,21 @@ enum BenchWhat {
         #[arg(long)]
         json: bool,
     },
+    /// The DQN: one gradient step (vs the same step in plain candle-nn), one action, and a
+    /// training epoch through the whole swarm (vs the schedule's swarm and the plant alone
+    /// over the same period).
+    Dqn {
+        /// Last simulated day of the epoch part (MM-DD); the year's time is extrapolated.
+        #[arg(long, default_value = "01-14")]
+        end: MonthDay,
+        /// Gradient steps timed.
+        #[arg(long, default_value_t = 2000)]
+        steps: u32,
+        #[arg(long, default_value = "runs/bench-dqn")]
+        out: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
     /// The baseline through the whole process swarm vs the same period through the plant alone,
     /// with the p50/p99 wait of one lock-step round.
     Swarm {
@@ -74,6 +89,12 @@ pub fn run(args: BenchArgs) -> Result<()> {
             json,
         } => plant(end, repeat.max(1), &out, json),
         BenchWhat::Swarm { end, out, json } => swarm(end, &out, json),
+        BenchWhat::Dqn {
+            end,
+            steps,
+            out,
+            json,
+        } => dqn(end, steps, &out, json),
     }
 }
 
@@ -332,5 +353,157 @@ fn swarm(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
             cost.node, cost.cpu_us, cost.switches
         );
     }
+    Ok(())
+}
+
+#[derive(Debug, Serialize)]
+struct DqnBench {
+    learner: vavswarm_agents::dqn::bench::LearnerTimings,
+    gradient_step_goal_ms: f64,
+    /// Ours over plain candle-nn's step.
+    gradient_step_ratio_to_plain: f64,
+    days: u32,
+    steps: u64,
+    plant_alone_s: f64,
+    schedule_swarm_s: f64,
+    dqn_swarm_s: f64,
+    /// The DQN's training epoch over the schedule's swarm, same period.
+    ratio_to_schedule_swarm: f64,
+    ratio_to_plant_alone: f64,
+    /// `dqn_swarm_s` scaled to a 365-day year of 5-minute steps.
+    year_epoch_s_extrapolated: f64,
+    year_epoch_goal_s: f64,
+    /// The controller's own account: decide and learning time per step, µs.
+    controller: serde_json::Value,
+}
+
+/// A swarm of `scenario` with `controller` run by `vavswarm launch` into `dir`: wall seconds.
+fn timed_launch(
+    scenario: &Scenario,
+    controller: crate::swarm::ControllerNode,
+    dir: &std::path::Path,
+) -> Result<f64> {
+    let file = crate::swarm::SwarmFile {
+        name: format!("bench-{}", controller.kind),
+        scenario: scenario.clone(),
+        controller,
+        ..toml::from_str("")?
+    };
+    let input = dir.with_extension("toml");
+    std::fs::write(&input, toml::to_string_pretty(&file)?)?;
+    let t = Instant::now();
+    let status = Command::new(std::env::current_exe()?)
+        .args(["launch", "--quiet", "--json", "--out"])
+        .arg(dir)
+        .arg(&input)
+        .output()
+        .context("cannot run vavswarm launch")?;
+    let seconds = t.elapsed().as_secs_f64();
+    if !status.status.success() {
+        bail!(
+            "the swarm failed: {}",
+            String::from_utf8_lossy(&status.stderr)
+        );
+    }
+    Ok(seconds)
+}
+
+fn dqn(end: MonthDay, steps: u32, out: &std::path::Path, json: bool) -> Result<()> {
+    let _ = std::fs::remove_dir_all(out);
+    std::fs::create_dir_all(out)?;
+    eprintln!("bench: {steps} gradient steps, ours and plain candle-nn");
+    let learner = vavswarm_agents::dqn::bench::measure(steps.max(10))?;
+    let engine = crate::engine()?;
+    let scenario = Scenario {
+        run_period: RunPeriod {
+            end,
+            ..RunPeriod::FULL_YEAR
+        },
+        ..Scenario::default()
+    };
+    let prepared = scenario.prepare(&engine)?;
+    let days = scenario.run_period.days();
+    eprintln!("bench: {days} days: the plant alone, the schedule's swarm, the DQN's swarm");
+    let schedule = BuildingSchedule::default();
+    let t = Instant::now();
+    let controller = move |obs: &Observation| Decision::Act(schedule_actuation(&schedule, obs));
+    let (alone, _) = energyplus::run(&engine, prepared.run_spec(out.join("alone")), controller)?;
+    let plant_alone_s = t.elapsed().as_secs_f64();
+    let schedule_swarm_s = timed_launch(
+        &scenario,
+        crate::swarm::ControllerNode::default(),
+        &out.join("schedule"),
+    )?;
+    let dqn_controller = crate::swarm::ControllerNode {
+        kind: "dqn".into(),
+        ..Default::default()
+    };
+    let dqn_swarm_s = timed_launch(&scenario, dqn_controller, &out.join("dqn"))?;
+    let controller: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("dqn/controller.json"))?)?;
+    let year_steps = 365.0 * 24.0 * 12.0;
+    let report = DqnBench {
+        gradient_step_goal_ms: 0.5,
+        gradient_step_ratio_to_plain: learner.gradient_step_ms / learner.plain_candle_step_ms,
+        learner,
+        days,
+        steps: alone.steps,
+        plant_alone_s,
+        schedule_swarm_s,
+        dqn_swarm_s,
+        ratio_to_schedule_swarm: dqn_swarm_s / schedule_swarm_s,
+        ratio_to_plant_alone: dqn_swarm_s / plant_alone_s,
+        year_epoch_s_extrapolated: dqn_swarm_s * year_steps / alone.steps.max(1) as f64,
+        year_epoch_goal_s: 45.0,
+        controller: serde_json::json!({
+            "decide_us": controller["decide_us"],
+            "learning_us": controller["after_decision_us"],
+        }),
+    };
+    write_json(&out.join("bench-dqn.json"), &report)?;
+    if json {
+        return print_json(&report);
+    }
+    let l = &report.learner;
+    println!(
+        "learner ({} thread(s), {} parameters)      ms   ratio",
+        l.threads, l.parameters
+    );
+    println!(
+        "  plain candle-nn gradient step   {:>8.3}    1.00",
+        l.plain_candle_step_ms
+    );
+    println!(
+        "  our gradient step               {:>8.3}  {:>6.2}   (goal <= {} ms)",
+        l.gradient_step_ms, report.gradient_step_ratio_to_plain, report.gradient_step_goal_ms
+    );
+    println!("  one action                      {:>8.4}", l.action_ms);
+    if l.threads > 1 {
+        println!(
+            "  (candle used {} threads; RAYON_NUM_THREADS=1 was faster here)",
+            l.threads
+        );
+    }
+    println!(
+        "  one replay sample of 128        {:>8.4}",
+        l.replay_sample_ms
+    );
+    println!(
+        "epoch, {days} days ({} steps)          seconds   ratio",
+        report.steps
+    );
+    println!("  plant alone                     {plant_alone_s:>8.2}    1.00");
+    println!(
+        "  schedule through the swarm      {schedule_swarm_s:>8.2}  {:>6.2}",
+        schedule_swarm_s / plant_alone_s
+    );
+    println!(
+        "  DQN training through the swarm  {dqn_swarm_s:>8.2}  {:>6.2}",
+        report.ratio_to_plant_alone
+    );
+    println!(
+        "  a year's epoch, extrapolated    {:>8.0}           (goal <= {} s)",
+        report.year_epoch_s_extrapolated, report.year_epoch_goal_s
+    );
     Ok(())
 }

@@ -118,7 +118,10 @@ fn the_dqn_trains_epoch_after_epoch_resumes_and_is_evaluated_frozen() {
     let frozen = json(&eval_out.join("greenville/dqn/controller.json"));
     assert_eq!(frozen["controller"]["training"], false);
     assert_eq!(updates(&frozen), updates(&second));
-    assert_eq!(frozen["controller"]["stats"]["transitions"].as_u64(), Some(0));
+    assert_eq!(
+        frozen["controller"]["stats"]["transitions"].as_u64(),
+        Some(0)
+    );
     assert!(eval_out.join("evaluation.md").is_file());
     assert_eq!(
         episode(&eval_out.join("greenville/dqn"))["steps"].as_u64(),
@@ -148,7 +151,10 @@ fn every_controller_runs_through_the_swarm_and_compare_writes_the_table() {
             table.contains(&format!("| {kind} | vavswarm")),
             "{kind}: {table}"
         );
-        assert!(table.contains(&format!("| {kind} | paper")), "{kind}: {table}");
+        assert!(
+            table.contains(&format!("| {kind} | paper")),
+            "{kind}: {table}"
+        );
     }
     let runs = [
         "baseline",
@@ -170,18 +176,31 @@ fn every_controller_runs_through_the_swarm_and_compare_writes_the_table() {
     }
     // The schedule sends set points, the others comfort policies.
     assert_eq!(episode(&out.join("baseline"))["signal_changes"], 0);
-    assert!(episode(&out.join("pid"))["signal_changes"].as_u64().unwrap() > 0);
+    assert!(
+        episode(&out.join("pid"))["signal_changes"]
+            .as_u64()
+            .unwrap()
+            > 0
+    );
     // The MPC identified a model on the bus data and reported its held-out error.
     let mpc = json(&out.join("mpc/seed-1/epoch-1/controller.json"));
     let rmse = mpc["controller"]["identification"]["held_out"]["temperature_rmse_f"]
         .as_f64()
         .unwrap_or_else(|| panic!("no identification report: {mpc}"));
     assert!(rmse.is_finite() && rmse < 5.0, "{rmse}");
-    assert!(out.join("mpc/seed-1/epoch-1/checkpoint/mpc-model.json").is_file());
+    assert!(
+        out.join("mpc/seed-1/epoch-1/checkpoint/mpc-model.json")
+            .is_file()
+    );
     // The learning controllers report their size; MADDPG's critics see all agents.
     let maddpg = json(&out.join("maddpg/seed-1/frozen/controller.json"));
     assert!(maddpg["controller"]["parameters"].as_u64().unwrap() > 0);
-    for file in ["compare.md", "compare.csv", "compare.json", "figures/compare.png"] {
+    for file in [
+        "compare.md",
+        "compare.csv",
+        "compare.json",
+        "figures/compare.png",
+    ] {
         assert!(out.join(file).is_file(), "{file}");
     }
 }

@@ -22,6 +22,7 @@ pub use agent::{DqnConfig, DqnController};
 
 pub mod action;
 pub mod agent;
+pub mod bench;
 pub mod checkpoint;
 pub mod learner;
 pub mod network;
