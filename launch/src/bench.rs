@@ -52,6 +52,17 @@ enum BenchWhat {
         #[arg(long)]
         json: bool,
     },
+    /// Each controller's decision (and learning) time per step, each driving the plant
+    /// in-process through the zone agents' logic (no bus).
+    Controllers {
+        /// Last simulated day (MM-DD); the MPC identifies over its first 14 days.
+        #[arg(long, default_value = "01-31")]
+        end: MonthDay,
+        #[arg(long, default_value = "runs/bench-controllers")]
+        out: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
     /// The baseline through the whole process swarm vs the same period through the plant alone,
     /// with the p50/p99 wait of one lock-step round.
     Swarm {
@@ -89,6 +100,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             json,
         } => plant(end, repeat.max(1), &out, json),
         BenchWhat::Swarm { end, out, json } => swarm(end, &out, json),
+        BenchWhat::Controllers { end, out, json } => controllers(end, &out, json),
         BenchWhat::Dqn {
             end,
             steps,
@@ -505,5 +517,157 @@ fn dqn(end: MonthDay, steps: u32, out: &std::path::Path, json: bool) -> Result<(
         "  a year's epoch, extrapolated    {:>8.0}           (goal <= {} s)",
         report.year_epoch_s_extrapolated, report.year_epoch_goal_s
     );
+    Ok(())
+}
+
+/// One controller driving the plant in-process: the zone agents' logic without the bus
+/// (sensors -> state -> the controller's decision -> command -> set points), timed.
+struct InProcess {
+    controller: Box<dyn vavswarm_agents::controller::Controller>,
+    zones: Vec<vavswarm_agents::zone::ZoneAgent>,
+    decide_us: Vec<f64>,
+    learn_us: Vec<f64>,
+}
+
+impl vavswarm_plant::energyplus::Controller for InProcess {
+    fn decide(&mut self, obs: &Observation) -> Decision {
+        use vavswarm_agents::controller::{StepInputs, commands};
+        use vavswarm_agents::zone::{ZoneAgent, ZoneAgentConfig};
+        let (site, sensors) = crate::nodes::plant::step_messages("bench", obs);
+        if self.zones.len() != sensors.len() {
+            self.zones = (0u32..sensors.len() as u32)
+                .map(|i| {
+                    let mut agent = ZoneAgent::new(ZoneAgentConfig::new("bench", i));
+                    agent.start_episode(crate::nodes::plant::EPISODE);
+                    agent
+                })
+                .collect();
+        }
+        let states: Vec<_> = self
+            .zones
+            .iter_mut()
+            .zip(&sensors)
+            .filter_map(|(agent, s)| agent.on_sensors(s))
+            .collect();
+        if states.len() == sensors.len() {
+            let started = Instant::now();
+            let decisions = self.controller.decide(&StepInputs {
+                site: &site,
+                zones: &states,
+            });
+            let decided = Instant::now();
+            self.controller.after_decision();
+            self.decide_us.push((decided - started).as_secs_f64() * 1e6);
+            self.learn_us.push(decided.elapsed().as_secs_f64() * 1e6);
+            let head = site.header.clone().unwrap_or_default();
+            for command in commands("bench", &head, &decisions, self.controller.name()) {
+                if let Some(agent) = self.zones.get_mut(command.zone as usize) {
+                    agent.on_command(&command);
+                }
+            }
+        }
+        let setpoints = self
+            .zones
+            .iter_mut()
+            .map(|agent| {
+                let a = agent.actuation();
+                Some(vavswarm_plant::energyplus::Setpoints {
+                    heating_c: a.heating_setpoint_c,
+                    cooling_c: a.cooling_setpoint_c,
+                })
+            })
+            .collect();
+        Decision::Act(setpoints)
+    }
+}
+
+#[derive(Debug, Serialize)]
+struct ControllerCost {
+    controller: String,
+    decide_p50_us: f64,
+    decide_p99_us: f64,
+    learn_p50_us: f64,
+    /// decide + learn over a 105,120-step year, s.
+    year_s: f64,
+}
+
+fn controllers(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
+    use vavswarm_agents::controller::ScheduleController;
+    let engine = crate::engine()?;
+    let scenario = Scenario {
+        run_period: RunPeriod {
+            end,
+            ..RunPeriod::FULL_YEAR
+        },
+        ..Scenario::default()
+    };
+    let prepared = scenario.prepare(&engine)?;
+    let _ = std::fs::remove_dir_all(out);
+    let made: Vec<Box<dyn vavswarm_agents::controller::Controller>> = vec![
+        Box::new(ScheduleController::default()),
+        Box::new(
+            vavswarm_agents::pid::PidController::new(Default::default())
+                .map_err(|e| anyhow::anyhow!(e))?,
+        ),
+        Box::new(vavswarm_agents::mpc::MpcController::new(Default::default())?),
+        Box::new(vavswarm_agents::maddpg::agent::MaddpgController::new(
+            Default::default(),
+        )?),
+        Box::new(vavswarm_agents::dqn::DqnController::new(Default::default())?),
+    ];
+    eprintln!(
+        "bench: {} days of plan A, each controller driving the plant in-process (no bus)",
+        scenario.run_period.days()
+    );
+    let mut runs = Vec::new();
+    for controller in made {
+        let name = controller.name().to_string();
+        let node = InProcess {
+            controller,
+            zones: Vec::new(),
+            decide_us: Vec::new(),
+            learn_us: Vec::new(),
+        };
+        let t = Instant::now();
+        let (_, node) = energyplus::run(&engine, prepared.run_spec(out.join(&name)), node)?;
+        eprintln!("  {name:<10} {:.1} s", t.elapsed().as_secs_f64());
+        runs.push(node);
+    }
+    let quantile = |v: &mut Vec<f64>, q: f64| {
+        v.sort_by(f64::total_cmp);
+        v.get(((v.len().max(1) - 1) as f64 * q).round() as usize)
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+    let year_steps = 365.0 * 24.0 * 12.0;
+    let costs: Vec<ControllerCost> = runs
+        .into_iter()
+        .map(|mut t| {
+            let n = t.decide_us.len().max(1) as f64;
+            let mean = (t.decide_us.iter().sum::<f64>() + t.learn_us.iter().sum::<f64>()) / n;
+            ControllerCost {
+                controller: t.controller.name().to_string(),
+                decide_p50_us: quantile(&mut t.decide_us, 0.5),
+                decide_p99_us: quantile(&mut t.decide_us, 0.99),
+                learn_p50_us: quantile(&mut t.learn_us, 0.5),
+                year_s: mean * year_steps / 1e6,
+            }
+        })
+        .collect();
+    write_json(&out.join("bench-controllers.json"), &costs)?;
+    if json {
+        return print_json(&costs);
+    }
+    println!(
+        "{:<10} {:>12} {:>12} {:>12} {:>10}",
+        "controller", "decide p50", "decide p99", "learn p50", "year (s)"
+    );
+    for c in &costs {
+        println!(
+            "{:<10} {:>10.1}us {:>10.1}us {:>10.1}us {:>10.1}",
+            c.controller, c.decide_p50_us, c.decide_p99_us, c.learn_p50_us, c.year_s
+        );
+    }
+    println!("a 5-minute step is 300,000,000 us of real time; the paper's MPC took 66 min a year");
     Ok(())
 }

@@ -570,37 +570,4 @@ mod tests {
         assert!(l.q_value(1, &t.observations, &t.actions).unwrap() < q1);
         assert_eq!(l.updates(), 1);
     }
-
-    /// Time of one gradient step of all six agents with the default sizes (batch 128). Run
-    /// with `RAYON_NUM_THREADS=1 cargo test --release -p vavswarm-agents bench_maddpg --
-    /// --ignored --nocapture`.
-    #[test]
-    #[ignore]
-    fn bench_maddpg_update() {
-        let mut l = MaddpgLearner::new(MaddpgConfig::default()).unwrap();
-        for t in random_transitions(1000, 6, 1) {
-            l.observe(&t).unwrap();
-        }
-        for _ in 0..20 {
-            l.train_step().unwrap();
-        }
-        let n = 200;
-        let start = std::time::Instant::now();
-        for _ in 0..n {
-            l.train_step().unwrap().unwrap();
-        }
-        let update = start.elapsed().as_secs_f64() * 1e3 / f64::from(n);
-        let obs = vec![0.5f32; 24];
-        let start = std::time::Instant::now();
-        for _ in 0..2000 {
-            l.act(&obs, true).unwrap();
-        }
-        let act = start.elapsed().as_secs_f64() * 1e3 / 2000.0;
-        println!(
-            "threads {}: {} parameters; one update of all 6 agents {update:.2} ms; \
-             one joint action {act:.4} ms",
-            candle_core::utils::get_num_threads(),
-            l.parameter_count()
-        );
-    }
 }

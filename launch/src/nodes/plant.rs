@@ -154,34 +154,15 @@ impl Controller for PlantNode {
         if self.stop_requested || self.error.is_some() {
             return Decision::Stop;
         }
-        let head = header(&self.run_id, EPISODE, obs.step, &obs.time);
-        let time = sim_time(&obs.time);
-        let working = working_hours(&obs.time);
-        let site = SiteObservation {
-            header: Some(head.clone()),
-            time: Some(time),
-            outdoor_drybulb_c: obs.site.outdoor_drybulb_c,
-            outdoor_rh_pct: obs.site.outdoor_rh_pct,
-            working_hours: working,
-            hvac_energy_j: obs.last_step_energy.hvac_j,
-            heating_energy_j: obs.last_step_energy.heating_j,
-            cooling_energy_j: obs.last_step_energy.cooling_j,
-            fan_energy_j: obs.last_step_energy.fans_j,
-            zone_count: self.zones as u32,
-        };
+        let (site, sensors) = step_messages(&self.run_id, obs);
+        let (head, time, working) = (
+            site.header.clone().unwrap_or_default(),
+            site.time.unwrap_or_default(),
+            site.working_hours,
+        );
         let mut sent = self.bus.put(&Topic::Site, &site);
-        for (i, z) in obs.zones.iter().enumerate() {
-            let sensors = ZoneSensors {
-                header: Some(head.clone()),
-                zone: i as u32,
-                temperature_c: z.temperature_c,
-                rh_pct: z.rh_pct,
-                heating_setpoint_c: z.heating_setpoint_c,
-                cooling_setpoint_c: z.cooling_setpoint_c,
-                time: Some(time),
-                working_hours: working,
-            };
-            sent = sent.and(self.bus.put(&Topic::ZoneSensors(i as u32), &sensors));
+        for (i, zone) in sensors.iter().enumerate() {
+            sent = sent.and(self.bus.put(&Topic::ZoneSensors(i as u32), zone));
         }
         if let Err(e) = sent {
             self.error = Some(e);
@@ -232,6 +213,39 @@ impl Controller for PlantNode {
         });
         Decision::Act(self.applied.clone())
     }
+}
+
+/// The messages the plant publishes for one observation: the site and each zone's sensors.
+pub fn step_messages(run_id: &str, obs: &Observation) -> (SiteObservation, Vec<ZoneSensors>) {
+    let head = header(run_id, EPISODE, obs.step, &obs.time);
+    let time = sim_time(&obs.time);
+    let working = working_hours(&obs.time);
+    let site = SiteObservation {
+        header: Some(head.clone()),
+        time: Some(time),
+        outdoor_drybulb_c: obs.site.outdoor_drybulb_c,
+        outdoor_rh_pct: obs.site.outdoor_rh_pct,
+        working_hours: working,
+        hvac_energy_j: obs.last_step_energy.hvac_j,
+        heating_energy_j: obs.last_step_energy.heating_j,
+        cooling_energy_j: obs.last_step_energy.cooling_j,
+        fan_energy_j: obs.last_step_energy.fans_j,
+        zone_count: obs.zones.len() as u32,
+    };
+    let sensors = (0u32..)
+        .zip(&obs.zones)
+        .map(|(i, z)| ZoneSensors {
+            header: Some(head.clone()),
+            zone: i,
+            temperature_c: z.temperature_c,
+            rh_pct: z.rh_pct,
+            heating_setpoint_c: z.heating_setpoint_c,
+            cooling_setpoint_c: z.cooling_setpoint_c,
+            time: Some(time),
+            working_hours: working,
+        })
+        .collect();
+    (site, sensors)
 }
 
 fn percentile(sorted: &[f64], q: f64) -> f64 {
