@@ -110,6 +110,30 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
 }
 
+/// The default scenario from 1 January to `end`.
+fn until(end: MonthDay) -> Scenario {
+    Scenario {
+        run_period: RunPeriod {
+            end,
+            ..RunPeriod::FULL_YEAR
+        },
+        ..Scenario::default()
+    }
+}
+
+/// The plant alone with the schedule actuated every step, into `dir`: (steps, seconds).
+fn plant_alone(
+    engine: &vavswarm_plant::energyplus::Engine,
+    prepared: &vavswarm_plant::scenario::Prepared,
+    dir: std::path::PathBuf,
+) -> Result<(u64, f64)> {
+    let schedule = BuildingSchedule::default();
+    let t = Instant::now();
+    let controller = move |obs: &Observation| Decision::Act(schedule_actuation(&schedule, obs));
+    let (summary, _) = energyplus::run(engine, prepared.run_spec(dir), controller)?;
+    Ok((summary.steps, t.elapsed().as_secs_f64()))
+}
+
 fn fastest(repeat: u32, mut f: impl FnMut() -> Result<u64>) -> Result<(f64, u64)> {
     let mut best = f64::INFINITY;
     let mut steps = 0;
@@ -123,13 +147,7 @@ fn fastest(repeat: u32, mut f: impl FnMut() -> Result<u64>) -> Result<(f64, u64)
 
 fn plant(end: MonthDay, repeat: u32, out: &std::path::Path, json: bool) -> Result<()> {
     let engine = crate::engine()?;
-    let scenario = Scenario {
-        run_period: RunPeriod {
-            end,
-            ..RunPeriod::FULL_YEAR
-        },
-        ..Scenario::default()
-    };
+    let scenario = until(end);
     let prepared = scenario.prepare(&engine)?;
     eprintln!(
         "bench: {} days of plan A open office in Greenville, best of {repeat}",
@@ -279,13 +297,7 @@ fn cpu_per_step(run_dir: &std::path::Path, steps: u64) -> Vec<NodeCost> {
 
 fn swarm(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
     let engine = crate::engine()?;
-    let scenario = Scenario {
-        run_period: RunPeriod {
-            end,
-            ..RunPeriod::FULL_YEAR
-        },
-        ..Scenario::default()
-    };
+    let scenario = until(end);
     let prepared = scenario.prepare(&engine)?;
     let _ = std::fs::remove_dir_all(out);
     std::fs::create_dir_all(out)?;
@@ -294,49 +306,24 @@ fn swarm(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
         scenario.run_period.days()
     );
 
-    let schedule = BuildingSchedule::default();
-    let t = Instant::now();
-    let controller = move |obs: &Observation| Decision::Act(schedule_actuation(&schedule, obs));
-    let (alone, _) = energyplus::run(&engine, prepared.run_spec(out.join("alone")), controller)?;
-    let plant_alone = t.elapsed().as_secs_f64();
-    eprintln!("  plant alone   {plant_alone:.2} s");
-
-    let swarm_file = out.join("swarm-in.toml");
-    let file = crate::swarm::SwarmFile {
-        name: "bench".into(),
-        scenario: scenario.clone(),
-        ..toml::from_str("")?
-    };
-    std::fs::write(&swarm_file, toml::to_string_pretty(&file)?)?;
+    let (steps, alone_s) = plant_alone(&engine, &prepared, out.join("alone"))?;
+    eprintln!("  plant alone   {alone_s:.2} s");
     let run_dir = out.join("swarm");
-    let t = Instant::now();
-    let status = Command::new(std::env::current_exe()?)
-        .args(["launch", "--quiet", "--json", "--out"])
-        .arg(&run_dir)
-        .arg(&swarm_file)
-        .output()
-        .context("cannot run vavswarm launch")?;
-    let swarm_s = t.elapsed().as_secs_f64();
-    if !status.status.success() {
-        bail!(
-            "the swarm failed: {}",
-            String::from_utf8_lossy(&status.stderr)
-        );
-    }
+    let swarm_s = timed_launch(&scenario, crate::swarm::ControllerNode::default(), &run_dir)?;
     eprintln!("  swarm         {swarm_s:.2} s");
     let plant: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run_dir.join("plant.json"))?)?;
     let report = SwarmBench {
         days: scenario.run_period.days(),
-        steps: alone.steps,
-        plant_alone_s: plant_alone,
+        steps,
+        plant_alone_s: alone_s,
         swarm_s,
-        ratio: swarm_s / plant_alone,
+        ratio: swarm_s / alone_s,
         goal_ratio: 1.5,
         round_trip_p50_us: plant["barrier_wait_p50_us"].as_f64().unwrap_or(f64::NAN),
         round_trip_p99_us: plant["barrier_wait_p99_us"].as_f64().unwrap_or(f64::NAN),
         goal_p50_us: 100.0,
-        cpu_per_step: cpu_per_step(&run_dir, alone.steps),
+        cpu_per_step: cpu_per_step(&run_dir, steps),
     };
     write_json(&out.join("bench-swarm.json"), &report)?;
     if json {
@@ -345,7 +332,7 @@ fn swarm(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
     println!("{:<34} {:>9} {:>8}", "run", "seconds", "ratio");
     println!(
         "{:<34} {:>9.2} {:>8}",
-        "plant alone (schedule actuated)", plant_alone, "1.00"
+        "plant alone (schedule actuated)", alone_s, "1.00"
     );
     println!(
         "{:<34} {:>9.2} {:>8.2}",
@@ -426,21 +413,11 @@ fn dqn(end: MonthDay, steps: u32, out: &std::path::Path, json: bool) -> Result<(
     eprintln!("bench: {steps} gradient steps, ours and plain candle-nn");
     let learner = vavswarm_agents::dqn::bench::measure(steps.max(10))?;
     let engine = crate::engine()?;
-    let scenario = Scenario {
-        run_period: RunPeriod {
-            end,
-            ..RunPeriod::FULL_YEAR
-        },
-        ..Scenario::default()
-    };
+    let scenario = until(end);
     let prepared = scenario.prepare(&engine)?;
     let days = scenario.run_period.days();
     eprintln!("bench: {days} days: the plant alone, the schedule's swarm, the DQN's swarm");
-    let schedule = BuildingSchedule::default();
-    let t = Instant::now();
-    let controller = move |obs: &Observation| Decision::Act(schedule_actuation(&schedule, obs));
-    let (alone, _) = energyplus::run(&engine, prepared.run_spec(out.join("alone")), controller)?;
-    let plant_alone_s = t.elapsed().as_secs_f64();
+    let (steps, plant_alone_s) = plant_alone(&engine, &prepared, out.join("alone"))?;
     let schedule_swarm_s = timed_launch(
         &scenario,
         crate::swarm::ControllerNode::default(),
@@ -459,13 +436,13 @@ fn dqn(end: MonthDay, steps: u32, out: &std::path::Path, json: bool) -> Result<(
         gradient_step_ratio_to_plain: learner.gradient_step_ms / learner.plain_candle_step_ms,
         learner,
         days,
-        steps: alone.steps,
+        steps,
         plant_alone_s,
         schedule_swarm_s,
         dqn_swarm_s,
         ratio_to_schedule_swarm: dqn_swarm_s / schedule_swarm_s,
         ratio_to_plant_alone: dqn_swarm_s / plant_alone_s,
-        year_epoch_s_extrapolated: dqn_swarm_s * year_steps / alone.steps.max(1) as f64,
+        year_epoch_s_extrapolated: dqn_swarm_s * year_steps / steps.max(1) as f64,
         year_epoch_goal_s: 45.0,
         controller: serde_json::json!({
             "decide_us": controller["decide_us"],
@@ -594,13 +571,7 @@ struct ControllerCost {
 fn controllers(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
     use vavswarm_agents::controller::ScheduleController;
     let engine = crate::engine()?;
-    let scenario = Scenario {
-        run_period: RunPeriod {
-            end,
-            ..RunPeriod::FULL_YEAR
-        },
-        ..Scenario::default()
-    };
+    let scenario = until(end);
     let prepared = scenario.prepare(&engine)?;
     let _ = std::fs::remove_dir_all(out);
     let made: Vec<Box<dyn vavswarm_agents::controller::Controller>> = vec![
