@@ -357,8 +357,7 @@ pub(crate) fn evaluate_frozen(
         swarm.name = format!("{}-eval", template.name);
         set_training(&mut swarm.controller, false);
         swarm.controller.checkpoint = Some(checkpoint.to_path_buf());
-        // A frozen run has nothing new to save; keep its folder free of a misleading copy.
-        swarm.controller.save_to = Some(dir.join("frozen-checkpoint"));
+        swarm.controller.save_to = None;
         eprintln!(
             "vavswarm: frozen {} in {}",
             template.controller.kind, template.scenario.location

@@ -262,6 +262,10 @@ impl Controller for DqnController {
     }
 
     fn save(&self, dir: &std::path::Path) -> std::result::Result<bool, String> {
+        if !self.config.training {
+            // Frozen: nothing learned, the checkpoint it came from stands.
+            return Ok(false);
+        }
         super::checkpoint::save(&self.learner, dir)
             .map(|()| true)
             .map_err(|e| e.to_string())

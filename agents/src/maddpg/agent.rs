@@ -221,6 +221,10 @@ impl Controller for MaddpgController {
     }
 
     fn save(&self, dir: &Path) -> std::result::Result<bool, String> {
+        if !self.training {
+            // Frozen: nothing learned, the checkpoint it came from stands.
+            return Ok(false);
+        }
         MaddpgController::save(self, dir)
             .map(|()| true)
             .map_err(|e| e.to_string())
