@@ -606,9 +606,7 @@ fn controllers(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
     }
     let quantile = |v: &mut Vec<f64>, q: f64| {
         v.sort_by(f64::total_cmp);
-        v.get(((v.len().max(1) - 1) as f64 * q).round() as usize)
-            .copied()
-            .unwrap_or(f64::NAN)
+        crate::output::percentile(v, q).unwrap_or(f64::NAN)
     };
     let year_steps = 365.0 * 24.0 * 12.0;
     let costs: Vec<ControllerCost> = runs

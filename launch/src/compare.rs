@@ -13,7 +13,6 @@ use std::path::{Path, PathBuf};
 use anyhow::{Result, bail};
 use clap::Args;
 use serde::Serialize;
-use vavswarm_plant::scenario::MonthDay;
 use vavswarm_report::compare::{self as figure, CompareRow};
 
 use crate::output::write_json;
@@ -41,10 +40,8 @@ pub struct CompareArgs {
     /// The comparison folder (default: runs/<name>-compare).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    #[arg(long)]
-    pub week: Option<MonthDay>,
-    #[arg(long)]
-    pub verbose_nodes: bool,
+    #[command(flatten)]
+    pub run: train::RunOptions,
 }
 
 /// A figure over seeds: their mean and half their range (0 with one seed).
@@ -175,7 +172,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
     )?;
     std::fs::create_dir_all(&out)?;
     let baseline_dir = out.join("baseline");
-    let baseline_mj = train::baseline(&template, &baseline_dir, args.verbose_nodes)?;
+    let baseline_mj = train::baseline(&template, &baseline_dir, args.run.verbose_nodes)?;
     let with_kind = |kind: &str| {
         let mut s = template.clone();
         let keep = s.controller.clone();
@@ -209,10 +206,10 @@ pub fn run(args: CompareArgs) -> Result<()> {
                 let seconds = if dir.join("summary.json").exists() {
                     f64::NAN
                 } else {
-                    train::launch(&with_kind("pid"), &dir, args.verbose_nodes)?
+                    train::launch(&with_kind("pid"), &dir, args.run.verbose_nodes)?
                 };
                 let figures = RunFigures::read(&dir, Some(baseline_mj), seconds)?;
-                train::draw_run_figures(&template, &dir, args.week, "PID");
+                train::draw_run_figures(&template, &dir, args.run.week, "PID");
                 rows.push(row(kind, 0, vec![figures], vec![seconds], vec![]));
             }
             learning => {
@@ -226,8 +223,8 @@ pub fn run(args: CompareArgs) -> Result<()> {
                         &here,
                         args.epochs,
                         baseline_mj,
-                        args.week,
-                        args.verbose_nodes,
+                        args.run.week,
+                        args.run.verbose_nodes,
                     )?;
                     epoch_s.extend(history.iter().map(|h| h.seconds));
                     conv.push(convergence_minutes(&history));
@@ -236,8 +233,8 @@ pub fn run(args: CompareArgs) -> Result<()> {
                         &last,
                         &here.join("frozen"),
                         baseline_mj,
-                        args.week,
-                        args.verbose_nodes,
+                        args.run.week,
+                        args.run.verbose_nodes,
                     )?);
                 }
                 let epochs = if learning == "mpc" { 1 } else { args.epochs };

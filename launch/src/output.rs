@@ -35,6 +35,12 @@ pub fn default_run_dir(kind: &str, scenario: &Scenario) -> PathBuf {
     PathBuf::from("runs").join(format!("{kind}-{plan}{variant}-{location}-{stamp}"))
 }
 
+/// The `q` quantile (0..=1, nearest rank) of ascending `sorted` samples; `None` if empty.
+pub fn percentile(sorted: &[f64], q: f64) -> Option<f64> {
+    let last = sorted.len().checked_sub(1)?;
+    sorted.get((last as f64 * q).round() as usize).copied()
+}
+
 /// Writes `value` as pretty JSON to `path`.
 pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
     let text = serde_json::to_string_pretty(value)?;

@@ -52,8 +52,8 @@ pub struct BusConfig {
     #[serde(default)]
     pub port: u16,
     /// zenoh's low-latency transport: a put is written to the socket by the thread that
-    /// makes it, with no transmission task in between (a lock-step round was about a quarter
-    /// faster). Every session on the router must use the same setting, gateways included.
+    /// makes it, with no transmission task in between (a week's swarm run about a quarter faster,
+    /// the round's p50 about a sixth). Every session on the router must use the same setting, gateways included.
     #[serde(default = "default_low_latency")]
     pub low_latency: bool,
 }

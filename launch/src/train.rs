@@ -34,13 +34,8 @@ pub struct TrainArgs {
     /// The training folder (default: runs/<name>-train).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// First day of the week shown in each run's monitor figure (MM-DD; default: the
-    /// second week of the run period).
-    #[arg(long)]
-    pub week: Option<MonthDay>,
-    /// Copy the nodes' output to the console.
-    #[arg(long)]
-    pub verbose_nodes: bool,
+    #[command(flatten)]
+    pub run: RunOptions,
 }
 
 #[derive(Args, Debug)]
@@ -56,8 +51,18 @@ pub struct EvaluateArgs {
     /// The evaluation folder (default: <checkpoint's epoch folder>/../evaluation).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub run: RunOptions,
+}
+
+/// How the runs of train, evaluate and compare are shown.
+#[derive(Args, Debug, Clone)]
+pub struct RunOptions {
+    /// First day of the week shown in each run's monitor figure (MM-DD; default: the
+    /// second week of the run period).
     #[arg(long)]
     pub week: Option<MonthDay>,
+    /// Copy the nodes' output to the console.
     #[arg(long)]
     pub verbose_nodes: bool,
 }
@@ -410,7 +415,7 @@ pub fn train(args: TrainArgs) -> Result<()> {
             .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-train", template.name))),
     )?;
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    let baseline_mj = baseline(&template, &out.join("baseline"), args.verbose_nodes)?;
+    let baseline_mj = baseline(&template, &out.join("baseline"), args.run.verbose_nodes)?;
     eprintln!(
         "vavswarm: training {} epochs into {} (baseline {:.0} MJ)",
         args.epochs,
@@ -423,8 +428,8 @@ pub fn train(args: TrainArgs) -> Result<()> {
         &out,
         args.epochs,
         baseline_mj,
-        args.week,
-        args.verbose_nodes,
+        args.run.week,
+        args.run.verbose_nodes,
     )?;
     println!(
         "trained: {} (checkpoint of the last epoch: {})",
@@ -482,6 +487,15 @@ struct EvaluationRow {
     frozen: RunFigures,
 }
 
+/// The baseline run a training folder already holds for `swarm`'s scenario: the checkpoint
+/// `<train>/epoch-<n>/checkpoint` comes with `<train>/baseline/`, which is reused when it ran
+/// the same scenario (a year of the schedule need not run twice).
+fn trained_baseline(checkpoint: &Path, swarm: &SwarmFile) -> Option<PathBuf> {
+    let dir = checkpoint.parent()?.parent()?.join("baseline");
+    let ran = SwarmFile::load(&dir.join("swarm.toml")).ok()?;
+    (ran.scenario == swarm.scenario && dir.join("summary.json").is_file()).then_some(dir)
+}
+
 pub fn evaluate(args: EvaluateArgs) -> Result<()> {
     let template = learning_swarm(&args.swarm)?;
     let checkpoint_dir = absolute(&args.checkpoint)?;
@@ -517,15 +531,17 @@ pub fn evaluate(args: EvaluateArgs) -> Result<()> {
         swarm.scenario.location = location.clone();
         swarm.scenario.validate()?;
         let here = out.join(location.replace(['/', '\\', '.'], "_"));
-        let baseline_mj = baseline(&swarm, &here.join("baseline"), args.verbose_nodes)?;
-        let base = RunFigures::read(&here.join("baseline"), Some(baseline_mj), f64::NAN)?;
+        let base_dir =
+            trained_baseline(&checkpoint_dir, &swarm).unwrap_or_else(|| here.join("baseline"));
+        let baseline_mj = baseline(&swarm, &base_dir, args.run.verbose_nodes)?;
+        let base = RunFigures::read(&base_dir, Some(baseline_mj), f64::NAN)?;
         let frozen = evaluate_frozen(
             &swarm,
             &checkpoint_dir,
             &here.join("dqn"),
             baseline_mj,
-            args.week,
-            args.verbose_nodes,
+            args.run.week,
+            args.run.verbose_nodes,
         )?;
         rows.push(EvaluationRow {
             location: location.clone(),

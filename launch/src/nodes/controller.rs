@@ -20,7 +20,7 @@ use vavswarm_proto::Topic;
 use vavswarm_proto::v1::episode_control::Kind;
 
 use crate::bus::Incoming;
-use crate::output::write_json;
+use crate::output::{percentile, write_json};
 use crate::swarm::SwarmFile;
 
 const IDLE_EXIT: Duration = Duration::from_secs(600);
@@ -79,12 +79,11 @@ fn controller_of(swarm: &SwarmFile) -> Result<Box<dyn Controller>> {
 /// Time spent per step, µs: median and 99th percentile.
 fn quantiles_us(samples: &mut [f64]) -> serde_json::Value {
     samples.sort_by(f64::total_cmp);
-    let at = |q: f64| {
-        samples
-            .get(((samples.len().max(1) - 1) as f64 * q).round() as usize)
-            .copied()
-    };
-    serde_json::json!({ "p50": at(0.5), "p99": at(0.99), "steps": samples.len() })
+    serde_json::json!({
+        "p50": percentile(samples, 0.5),
+        "p99": percentile(samples, 0.99),
+        "steps": samples.len(),
+    })
 }
 
 /// When the episode ends: the checkpoint (learning controllers) and `controller.json`.

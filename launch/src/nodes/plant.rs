@@ -16,6 +16,7 @@ use vavswarm_proto::v1::*;
 
 use crate::bus::{Bus, Incoming};
 use crate::nodes::{header, sim_time, wait_for_nodes, working_hours};
+use crate::output::percentile;
 use crate::swarm::SwarmFile;
 
 /// The episode a launch runs (one per launch for now).
@@ -248,13 +249,6 @@ pub fn step_messages(run_id: &str, obs: &Observation) -> (SiteObservation, Vec<Z
     (site, sensors)
 }
 
-fn percentile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return 0.0;
-    }
-    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
-}
-
 /// Runs the plant node until the episode ends; writes `plant.json` into `run_dir`.
 pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
     let (run_id, mut bus, tx, events) = super::join(swarm, endpoint)?;
@@ -333,8 +327,8 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
         hvac_energy_j: summary.energy.hvac_j,
         missed_zone_steps: node.missed,
         stopped_early: summary.stopped_early,
-        barrier_wait_p50_us: percentile(&waits, 0.5),
-        barrier_wait_p99_us: percentile(&waits, 0.99),
+        barrier_wait_p50_us: percentile(&waits, 0.5).unwrap_or(0.0),
+        barrier_wait_p99_us: percentile(&waits, 0.99).unwrap_or(0.0),
         seconds: started.elapsed().as_secs_f64(),
     };
     crate::output::write_json(&run_dir.join("plant.json"), &report)?;
