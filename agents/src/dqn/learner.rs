@@ -10,14 +10,15 @@
 //! each from its own ChaCha8 stream, so a learner with the same seed fed the same transitions
 //! does the same thing (on the same number of compute threads).
 
-use candle_core::{D, Device, Tensor, Var};
+use candle_core::{D, Tensor, Var};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use super::adam::Adam;
 use super::network::QNetwork;
 use super::replay::{Batch, ReplayBuffer, Transition};
-use super::{DqnError, Result, action, state};
+use super::{DqnError, Result, action, gradient, state};
 
 /// Hidden layer widths (the paper: 128 neurons each; its table says 3 layers, counting the output).
 pub const DEFAULT_HIDDEN: [usize; 2] = [128, 128];
@@ -136,50 +137,27 @@ pub fn td_target(
     Ok((rewards + bootstrap)?) //                            r + γ·max_a' Q_target(s', a')
 }
 
-/// Adam (Kingma & Ba), written out so its moments can be checkpointed. It reads its lr,
-/// betas and ε from a [`LearnerConfig`] (MADDPG keeps one per optimiser).
-pub(crate) struct Adam {
-    vars: Vec<Var>,
-    pub(crate) m: Vec<Var>,
-    pub(crate) v: Vec<Var>,
-    pub(crate) step: u64,
-}
-
-impl Adam {
-    pub(crate) fn new(vars: Vec<Var>) -> Result<Self> {
-        let zeros =
-            |var: &Var| -> Result<Var> { Ok(Var::zeros(var.shape(), var.dtype(), var.device())?) };
-        let m = vars.iter().map(zeros).collect::<Result<Vec<_>>>()?;
-        let v = vars.iter().map(zeros).collect::<Result<Vec<_>>>()?;
-        Ok(Adam {
-            vars,
-            m,
-            v,
-            step: 0,
-        })
+/// [`td_target`] on plain slices: `q_next` is `batch × actions`, row-major.
+pub fn td_targets(
+    rewards: &[f32],
+    not_terminal: &[f32],
+    q_next: &[f32],
+    gamma: f64,
+) -> Result<Vec<f32>> {
+    let b = rewards.len();
+    if b == 0 || not_terminal.len() != b || !q_next.len().is_multiple_of(b) {
+        return Err(DqnError::Input(format!(
+            "TD targets of {b} rewards, {} flags and {} Q-values",
+            not_terminal.len(),
+            q_next.len()
+        )));
     }
-
-    pub(crate) fn step(
-        &mut self,
-        grads: &candle_core::backprop::GradStore,
-        c: &LearnerConfig,
-    ) -> Result<()> {
-        self.step += 1;
-        let t = self.step as i32;
-        let lr_t = c.lr * (1.0 - c.beta2.powi(t)).sqrt() / (1.0 - c.beta1.powi(t));
-        for ((var, m), v) in self.vars.iter().zip(&self.m).zip(&self.v) {
-            let Some(g) = grads.get(var.as_tensor()) else {
-                continue;
-            };
-            let m_new = ((m.as_tensor() * c.beta1)? + (g * (1.0 - c.beta1))?)?;
-            let v_new = ((v.as_tensor() * c.beta2)? + (g.sqr()? * (1.0 - c.beta2))?)?;
-            let update = (&m_new / (v_new.sqrt()? + c.adam_eps)?)?;
-            var.set(&(var.as_tensor() - (update * lr_t)?)?)?;
-            m.set(&m_new)?;
-            v.set(&v_new)?;
-        }
-        Ok(())
-    }
+    let gamma = gamma as f32;
+    Ok(q_next
+        .chunks(q_next.len() / b)
+        .zip(rewards.iter().zip(not_terminal))
+        .map(|(q, (r, nt))| r + gamma * nt * q.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x)))
+        .collect())
 }
 
 /// The learner.
@@ -372,33 +350,26 @@ impl Learner {
         self.train_on(&batch).map(Some)
     }
 
-    /// One gradient step on `batch`; returns its TD loss (before the step).
+    /// One gradient step on `batch`; returns its TD loss (before the step). The gradient is
+    /// the hand-written one of [`gradient`](super::gradient), checked against autograd.
     pub fn train_on(&mut self, batch: &Batch) -> Result<f32> {
-        let dim = self.online.sizes()[0];
         let b = batch.size;
-        let dev = &Device::Cpu;
-        let states = Tensor::from_slice(&batch.states, (b, dim), dev)?;
-        let next_states = Tensor::from_slice(&batch.next_states, (b, dim), dev)?;
-        let actions = Tensor::from_slice(&batch.actions, (b, 1), dev)?;
-        let rewards = Tensor::from_slice(&batch.rewards, b, dev)?;
-        let not_terminal = Tensor::from_slice(&batch.not_terminal, b, dev)?;
-
-        let q_next = self.target.forward(&next_states)?.detach();
-        let target = td_target(&rewards, &not_terminal, &q_next, self.config.gamma)?;
-        let q_sa = self
-            .online
-            .forward(&states)?
-            .gather(&actions, 1)?
-            .squeeze(1)?;
-        let loss = candle_nn::loss::mse(&q_sa, &target)?;
-        let grads = loss.backward()?;
-        self.adam.step(&grads, &self.config)?;
+        let q_next = gradient::forward(&self.target, &batch.next_states, b)?;
+        let targets = td_targets(
+            &batch.rewards,
+            &batch.not_terminal,
+            q_next.q_values(),
+            self.config.gamma,
+        )?;
+        let (loss, grads) =
+            gradient::td_loss_gradients(&self.online, &batch.states, &batch.actions, &targets)?;
+        self.adam.step_flat(&grads, &self.config)?;
 
         self.updates += 1;
         if self.updates.is_multiple_of(self.config.target_update_every) {
             self.target.copy_from(&self.online)?;
         }
-        Ok(loss.to_scalar::<f32>()?)
+        Ok(loss)
     }
 
     /// Parts a checkpoint needs: the Adam moments (m, v) and step.
@@ -468,13 +439,21 @@ mod tests {
 
     #[test]
     fn td_target_of_a_hand_made_batch() {
-        let dev = &Device::Cpu;
+        let dev = &candle_core::Device::Cpu;
         let rewards = Tensor::new(&[1.0f32, -2.0, 0.5], dev).unwrap();
         let not_terminal = Tensor::new(&[1.0f32, 0.0, 1.0], dev).unwrap();
         let q_next = Tensor::new(&[[0.5f32, 3.0], [10.0, 1.0], [-4.0, -1.0]], dev).unwrap();
         let target = td_target(&rewards, &not_terminal, &q_next, 0.9).unwrap();
         // 1 + 0.9·3 = 3.7; terminal: −2; 0.5 + 0.9·(−1) = −0.4.
         let got = target.to_vec1::<f32>().unwrap();
+        let flat = td_targets(
+            &[1.0, -2.0, 0.5],
+            &[1.0, 0.0, 1.0],
+            &[0.5, 3.0, 10.0, 1.0, -4.0, -1.0],
+            0.9,
+        );
+        assert_eq!(flat.unwrap(), got);
+        assert!(td_targets(&[1.0], &[1.0, 1.0], &[0.0], 0.9).is_err());
         for (g, w) in got.iter().zip([3.7f32, -2.0, -0.4]) {
             assert!((g - w).abs() < 1e-6, "{got:?}");
         }

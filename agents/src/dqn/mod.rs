@@ -7,7 +7,9 @@
 //!   zone comfort policies: 14 values for six zones).
 //! - [`replay`]: the uniform replay buffer with seeded sampling.
 //! - [`network`]: the MLP Q-network and its seeded initialisation.
-//! - [`learner`]: ε-greedy action selection, the TD target, Adam, the target network.
+//! - [`gradient`]: the TD loss's gradient by hand (only the taken action's Q has one).
+//! - [`adam`]: Adam, as in-place updates of each variable.
+//! - [`learner`]: ε-greedy action selection, the TD target, the target network.
 //! - [`checkpoint`]: save and resume a learner (safetensors + JSON).
 //! - [`agent`]: [`agent::DqnController`], the learner as a
 //!   [`Controller`](crate::controller::Controller).
@@ -21,9 +23,11 @@
 pub use agent::{DqnConfig, DqnController};
 
 pub mod action;
+pub mod adam;
 pub mod agent;
 pub mod bench;
 pub mod checkpoint;
+pub mod gradient;
 pub mod learner;
 pub mod network;
 pub mod replay;

@@ -29,7 +29,8 @@ use super::observation::{
 };
 use super::replay::{JointBatch, JointReplay, JointTransition};
 use super::{DqnError, MaddpgConfig, Result};
-use crate::dqn::learner::{Adam, LearnerConfig, td_target};
+use crate::dqn::adam::Adam;
+use crate::dqn::learner::{LearnerConfig, td_target};
 use crate::dqn::network::{QNetwork, parameter_count};
 
 /// θ' ← (1 − τ)·θ' + τ·θ for every weight of `target` (same sizes as `online`).

@@ -1,0 +1,257 @@
+//! The TD loss's gradient written out by hand, because it is cheaper than candle's autograd
+//! for this one loss: only Q(s, a) of the action taken has a gradient, so the output layer's
+//! gradient is one row per sample (a scatter, not a matmul), and the bias additions and
+//! column sums that candle runs as slow broadcast kernels are plain loops here. The dense
+//! products (a hidden layer forward and backward) stay candle matmuls.
+//!
+//! For a layer z = h·Wᵀ + b with upstream gradient dz (batch × out):
+//! dW = dzᵀ·h, db = Σ_rows dz, dh = dz·W, and through the ReLU dz_prev = dh ⊙ [h > 0].
+//! The loss is the paper's MSE, L = mean_r (Q(s_r, a_r) − y_r)², so dL/dQ(s_r, a_r) =
+//! 2·(Q(s_r, a_r) − y_r)/batch. A test checks every gradient against candle's autograd.
+
+use candle_core::{Device, Tensor};
+
+use super::network::QNetwork;
+use super::{DqnError, Result};
+
+/// Every layer's output of a forward pass (after the ReLU for hidden layers), row-major
+/// `batch × width`, the last one being the Q-values; the input comes first.
+pub struct Activations {
+    /// Batch size.
+    pub batch: usize,
+    /// Input, hidden outputs…, Q-values.
+    pub layers: Vec<Vec<f32>>,
+}
+
+impl Activations {
+    /// The Q-values, `batch × actions`.
+    pub fn q_values(&self) -> &[f32] {
+        self.layers.last().map_or(&[], Vec::as_slice)
+    }
+}
+
+fn matrix(data: &[f32], rows: usize, cols: usize) -> Result<Tensor> {
+    Ok(Tensor::from_slice(data, (rows, cols), &Device::Cpu)?)
+}
+
+fn flat(t: &Tensor) -> Result<Vec<f32>> {
+    Ok(t.flatten_all()?.to_vec1::<f32>()?)
+}
+
+/// A forward pass of `states` (`batch × input`, row-major) that keeps every layer's output.
+pub fn forward(net: &QNetwork, states: &[f32], batch: usize) -> Result<Activations> {
+    let sizes = net.sizes();
+    if states.len() != batch * sizes[0] {
+        return Err(DqnError::Input(format!(
+            "{} state values for a batch of {batch} states of {}",
+            states.len(),
+            sizes[0]
+        )));
+    }
+    let vars = net.vars();
+    let last = sizes.len() - 2;
+    let mut layers = vec![states.to_vec()];
+    let mut input = matrix(states, batch, sizes[0])?;
+    for (i, pair) in vars.chunks(2).enumerate() {
+        let (weight, bias) = (&pair[0], &pair[1]);
+        let mut out = flat(&input.matmul(&weight.as_tensor().t()?)?)?;
+        let bias = flat(bias.as_tensor())?;
+        for row in out.chunks_mut(bias.len()) {
+            for (z, b) in row.iter_mut().zip(&bias) {
+                *z += b;
+                if i < last {
+                    *z = z.max(0.0);
+                }
+            }
+        }
+        if i < last {
+            input = matrix(&out, batch, sizes[i + 1])?;
+        }
+        layers.push(out);
+    }
+    Ok(Activations { batch, layers })
+}
+
+/// The MSE TD loss of `Q(states, actions)` against `targets` and its gradient for every
+/// variable of `net`, in [`QNetwork::vars`] order (weight, bias, weight, bias, …), each
+/// flattened row-major.
+pub fn td_loss_gradients(
+    net: &QNetwork,
+    states: &[f32],
+    actions: &[u32],
+    targets: &[f32],
+) -> Result<(f32, Vec<Vec<f32>>)> {
+    let batch = actions.len();
+    if targets.len() != batch || batch == 0 {
+        return Err(DqnError::Input(format!(
+            "{batch} actions and {} targets: need one target per action, at least one",
+            targets.len()
+        )));
+    }
+    let sizes = net.sizes();
+    let n_actions = *sizes.last().unwrap_or(&0);
+    if let Some(bad) = actions.iter().find(|&&a| a as usize >= n_actions) {
+        return Err(DqnError::Input(format!(
+            "action {bad} out of range 0..{n_actions}"
+        )));
+    }
+    let act = forward(net, states, batch)?;
+    let vars = net.vars();
+    let layers = vars.len() / 2;
+
+    // dL/dQ(s_r, a_r), the only non-zero entry of row r of the output gradient.
+    let q = act.q_values();
+    let mut loss = 0.0f32;
+    let dq: Vec<f32> = (0..batch)
+        .map(|r| {
+            let diff = q[r * n_actions + actions[r] as usize] - targets[r];
+            loss += diff * diff;
+            2.0 * diff / batch as f32
+        })
+        .collect();
+    loss /= batch as f32;
+
+    let mut grads = vec![Vec::new(); vars.len()];
+    // Output layer: a scatter of one scaled input row per sample.
+    let width = sizes[layers - 1];
+    let input = &act.layers[layers - 1];
+    let mut d_weight = vec![0.0f32; n_actions * width];
+    let mut d_bias = vec![0.0f32; n_actions];
+    for (r, (&a, &g)) in actions.iter().zip(&dq).enumerate() {
+        let a = a as usize;
+        d_bias[a] += g;
+        let row = &mut d_weight[a * width..(a + 1) * width];
+        for (w, h) in row.iter_mut().zip(&input[r * width..(r + 1) * width]) {
+            *w += g * h;
+        }
+    }
+    grads[2 * (layers - 1)] = d_weight;
+    grads[2 * (layers - 1) + 1] = d_bias;
+    if layers == 1 {
+        return Ok((loss, grads));
+    }
+    // dz of the last hidden layer: dQ times the taken action's weight row, through the ReLU.
+    let weight = flat(vars[2 * (layers - 1)].as_tensor())?;
+    let mut dz = vec![0.0f32; batch * width];
+    for (r, (&a, &g)) in actions.iter().zip(&dq).enumerate() {
+        let w_row = &weight[a as usize * width..(a as usize + 1) * width];
+        let out = &mut dz[r * width..(r + 1) * width];
+        let h = &input[r * width..(r + 1) * width];
+        for ((d, w), h) in out.iter_mut().zip(w_row).zip(h) {
+            *d = if *h > 0.0 { g * w } else { 0.0 };
+        }
+    }
+    // Hidden layers, last to first: dense products through candle.
+    for i in (0..layers - 1).rev() {
+        let (fan_in, fan_out) = (sizes[i], sizes[i + 1]);
+        let dz_t = matrix(&dz, batch, fan_out)?;
+        let input = &act.layers[i];
+        grads[2 * i] = flat(&dz_t.t()?.matmul(&matrix(input, batch, fan_in)?)?)?;
+        let mut d_bias = vec![0.0f32; fan_out];
+        for row in dz.chunks(fan_out) {
+            for (b, d) in d_bias.iter_mut().zip(row) {
+                *b += d;
+            }
+        }
+        grads[2 * i + 1] = d_bias;
+        if i > 0 {
+            let mut dh = flat(&dz_t.matmul(vars[2 * i].as_tensor())?)?;
+            for (d, h) in dh.iter_mut().zip(input) {
+                if *h <= 0.0 {
+                    *d = 0.0;
+                }
+            }
+            dz = dh;
+        }
+    }
+    Ok((loss, grads))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::Var;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The same loss through candle's autograd, the reference.
+    fn autograd(
+        net: &QNetwork,
+        states: &[f32],
+        actions: &[u32],
+        targets: &[f32],
+    ) -> (f32, Vec<Vec<f32>>) {
+        let b = actions.len();
+        let dev = &Device::Cpu;
+        let x = Tensor::from_slice(states, (b, net.sizes()[0]), dev).unwrap();
+        let a = Tensor::from_slice(actions, (b, 1), dev).unwrap();
+        let y = Tensor::from_slice(targets, b, dev).unwrap();
+        let q_sa = net
+            .forward(&x)
+            .unwrap()
+            .gather(&a, 1)
+            .unwrap()
+            .squeeze(1)
+            .unwrap();
+        let loss = candle_nn::loss::mse(&q_sa, &y).unwrap();
+        let grads = loss.backward().unwrap();
+        let per_var = net
+            .vars()
+            .iter()
+            .map(|v: &Var| flat(grads.get(v.as_tensor()).unwrap()).unwrap())
+            .collect();
+        (loss.to_scalar::<f32>().unwrap(), per_var)
+    }
+
+    fn case(sizes: &[usize], batch: usize, seed: u64) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let net = QNetwork::new(sizes, &mut rng).unwrap();
+        let states: Vec<f32> = (0..batch * sizes[0])
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
+        let n_actions = *sizes.last().unwrap() as u32;
+        let actions: Vec<u32> = (0..batch).map(|_| rng.random_range(0..n_actions)).collect();
+        let targets: Vec<f32> = (0..batch).map(|_| rng.random_range(-5.0..5.0)).collect();
+        let (loss, grads) = td_loss_gradients(&net, &states, &actions, &targets).unwrap();
+        let (ref_loss, ref_grads) = autograd(&net, &states, &actions, &targets);
+        assert!(
+            (loss - ref_loss).abs() <= 1e-5 * ref_loss.abs().max(1.0),
+            "{loss} vs {ref_loss}"
+        );
+        assert_eq!(grads.len(), ref_grads.len());
+        for (i, (g, r)) in grads.iter().zip(&ref_grads).enumerate() {
+            assert_eq!(g.len(), r.len(), "var {i}");
+            let scale = r.iter().fold(0.0f32, |m, x| m.max(x.abs())).max(1e-6);
+            let worst = g
+                .iter()
+                .zip(r)
+                .fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
+            assert!(
+                worst <= 1e-4 * scale,
+                "var {i}: worst difference {worst}, scale {scale}"
+            );
+        }
+        let q = forward(&net, &states, batch).unwrap();
+        let x = Tensor::from_slice(&states, (batch, sizes[0]), &Device::Cpu).unwrap();
+        let reference = flat(&net.forward(&x).unwrap()).unwrap();
+        for (a, b) in q.q_values().iter().zip(&reference) {
+            assert!((a - b).abs() <= 1e-5 * b.abs().max(1.0));
+        }
+    }
+
+    #[test]
+    fn gradients_equal_candles_autograd() {
+        case(&[14, 128, 128, 64], 128, 1);
+        case(&[5, 7, 3], 9, 2); // one hidden layer, repeated actions likely
+        case(&[4, 6, 5, 8, 2], 3, 3); // three hidden layers
+        case(&[3, 4], 5, 4); // no hidden layer
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        let net = QNetwork::new(&[3, 4, 2], &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
+        assert!(td_loss_gradients(&net, &[0.0; 3], &[2], &[0.0]).is_err()); // action 2 of 2
+        assert!(td_loss_gradients(&net, &[0.0; 3], &[0], &[]).is_err());
+        assert!(td_loss_gradients(&net, &[0.0; 2], &[0], &[0.0]).is_err());
+    }
+}
