@@ -172,7 +172,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
     )?;
     std::fs::create_dir_all(&out)?;
     let baseline_dir = out.join("baseline");
-    let baseline_mj = train::baseline(&template, &baseline_dir, args.run.verbose_nodes)?;
+    let baseline_mj = train::baseline(&template, &baseline_dir, &args.run)?;
     let with_kind = |kind: &str| {
         let mut s = template.clone();
         let keep = s.controller.clone();
@@ -206,7 +206,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
                 let seconds = if dir.join("summary.json").exists() {
                     f64::NAN
                 } else {
-                    train::launch(&with_kind("pid"), &dir, args.run.verbose_nodes)?
+                    train::launch(&with_kind("pid"), &dir, &args.run)?
                 };
                 let figures = RunFigures::read(&dir, Some(baseline_mj), seconds)?;
                 train::draw_run_figures(&template, &dir, args.run.week, "PID");
@@ -218,14 +218,8 @@ pub fn run(args: CompareArgs) -> Result<()> {
                     let mut swarm = with_kind(learning);
                     train::set_seed(&mut swarm.controller, seed);
                     let here = out.join(learning).join(format!("seed-{seed}"));
-                    let (history, last) = train::train_epochs(
-                        &swarm,
-                        &here,
-                        args.epochs,
-                        baseline_mj,
-                        args.run.week,
-                        args.run.verbose_nodes,
-                    )?;
+                    let (history, last) =
+                        train::train_epochs(&swarm, &here, args.epochs, baseline_mj, &args.run)?;
                     epoch_s.extend(history.iter().map(|h| h.seconds));
                     conv.push(convergence_minutes(&history));
                     runs.push(train::evaluate_frozen(
@@ -233,8 +227,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
                         &last,
                         &here.join("frozen"),
                         baseline_mj,
-                        args.run.week,
-                        args.run.verbose_nodes,
+                        &args.run,
                     )?);
                 }
                 let epochs = if learning == "mpc" { 1 } else { args.epochs };

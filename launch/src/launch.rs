@@ -37,6 +37,10 @@ pub struct LaunchArgs {
     /// The summary.json of a baseline run of the same scenario, to report the saving against.
     #[arg(long, value_name = "SUMMARY")]
     pub baseline: Option<PathBuf>,
+    /// Run every node's logic in this process with no bus (no restarts, no gateways): the
+    /// same run folder, at the speed of the plant.
+    #[arg(long)]
+    pub in_process: bool,
 }
 
 /// One supervised node.
@@ -179,6 +183,28 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
     std::fs::write(&resolved, toml::to_string_pretty(&swarm)?)
         .with_context(|| format!("cannot write {}", resolved.display()))?;
 
+    let interrupted = Arc::new(AtomicBool::new(false));
+    {
+        let flag = interrupted.clone();
+        ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
+            .context("cannot handle Ctrl-C")?;
+    }
+    if args.in_process {
+        eprintln!(
+            "vavswarm: run {run_id} in this process (no bus), run folder {}",
+            run_dir.display()
+        );
+        let completed = crate::direct::run(&swarm, &run_dir, !args.json, interrupted)?;
+        report(
+            &run_dir,
+            &[],
+            completed,
+            args.json,
+            args.baseline.as_deref(),
+        )?;
+        return Ok(completed);
+    }
+
     let port = if swarm.bus.port == 0 {
         bus::free_loopback_port()?
     } else {
@@ -225,12 +251,6 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         console: !args.quiet,
         console_lock: Arc::new(Mutex::new(())),
     };
-    let interrupted = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupted.clone();
-        ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
-            .context("cannot handle Ctrl-C")?;
-    }
     // The launcher's own view of the run (progress from the site observations, the stop
     // request) goes through the router's session: no extra connection, no extra hop.
     let (tx, events) = channel();

@@ -4,6 +4,7 @@ mod baseline;
 mod bench;
 mod bus;
 mod compare;
+mod direct;
 mod heat_transfer;
 mod launch;
 mod nodes;

@@ -65,6 +65,10 @@ pub struct RunOptions {
     /// Copy the nodes' output to the console.
     #[arg(long)]
     pub verbose_nodes: bool,
+    /// Run each launch in one process with no bus (`vavswarm launch --in-process`): the same
+    /// nodes' logic and run folders, several times faster, without the swarm's processes.
+    #[arg(long)]
+    pub in_process: bool,
 }
 
 /// What one launch measured (from its summary.json and controller.json).
@@ -122,7 +126,7 @@ impl RunFigures {
 
 /// Runs `swarm` as a child `vavswarm launch` into `dir` (which must not hold a run yet);
 /// returns its wall time. The child's progress bar shows on this terminal.
-pub(crate) fn launch(swarm: &SwarmFile, dir: &Path, verbose_nodes: bool) -> Result<f64> {
+pub(crate) fn launch(swarm: &SwarmFile, dir: &Path, run: &RunOptions) -> Result<f64> {
     if dir.exists() {
         // A run that did not finish: start it again from scratch.
         std::fs::remove_dir_all(dir)
@@ -138,8 +142,11 @@ pub(crate) fn launch(swarm: &SwarmFile, dir: &Path, verbose_nodes: bool) -> Resu
         .with_context(|| format!("cannot write {}", input.display()))?;
     let mut command = Command::new(std::env::current_exe()?);
     command.arg("launch").arg("--out").arg(dir);
-    if !verbose_nodes {
+    if !run.verbose_nodes {
         command.arg("--quiet");
+    }
+    if run.in_process {
+        command.arg("--in-process");
     }
     let started = Instant::now();
     let output = command
@@ -219,7 +226,7 @@ pub(crate) fn draw_run_figures(swarm: &SwarmFile, dir: &Path, week: Option<Month
 }
 
 /// The schedule's run of `swarm`'s scenario in `dir`, reused when it is already there.
-pub(crate) fn baseline(swarm: &SwarmFile, dir: &Path, verbose_nodes: bool) -> Result<f64> {
+pub(crate) fn baseline(swarm: &SwarmFile, dir: &Path, run: &RunOptions) -> Result<f64> {
     let summary = dir.join("summary.json");
     if !summary.exists() {
         eprintln!("vavswarm: baseline: the building schedule on the same scenario");
@@ -227,7 +234,7 @@ pub(crate) fn baseline(swarm: &SwarmFile, dir: &Path, verbose_nodes: bool) -> Re
         base.name = format!("{}-baseline", swarm.name);
         base.run_id = None;
         base.controller = crate::swarm::ControllerNode::default();
-        launch(&base, dir, verbose_nodes)?;
+        launch(&base, dir, run)?;
     }
     RunFigures::read(dir, None, 0.0)
         .map(|f| f.hvac_mj)
@@ -282,8 +289,7 @@ pub(crate) fn train_epochs(
     out: &Path,
     epochs: u32,
     baseline_mj: f64,
-    week: Option<MonthDay>,
-    verbose_nodes: bool,
+    run: &RunOptions,
 ) -> Result<(Vec<RunFigures>, PathBuf)> {
     let mut history: Vec<RunFigures> = Vec::new();
     let mut previous: Option<PathBuf> = template.controller.checkpoint.clone();
@@ -316,7 +322,7 @@ pub(crate) fn train_epochs(
                 "vavswarm: {} epoch {epoch}/{epochs}",
                 template.controller.kind
             );
-            launch(&swarm, &dir, verbose_nodes)?
+            launch(&swarm, &dir, run)?
         };
         let figures = RunFigures::read(&dir, Some(baseline_mj), seconds)?;
         write_json(&dir.join("epoch.json"), &figures)?;
@@ -330,7 +336,7 @@ pub(crate) fn train_epochs(
             figures.mean_reward,
             seconds
         );
-        draw_run_figures(template, &dir, week, &format!("epoch {epoch}"));
+        draw_run_figures(template, &dir, run.week, &format!("epoch {epoch}"));
         history.push(figures);
         previous = Some(dir.join("checkpoint"));
         write_history(out, &history)?;
@@ -349,8 +355,7 @@ pub(crate) fn evaluate_frozen(
     checkpoint: &Path,
     dir: &Path,
     baseline_mj: f64,
-    week: Option<MonthDay>,
-    verbose_nodes: bool,
+    run: &RunOptions,
 ) -> Result<RunFigures> {
     let seconds = if dir.join("summary.json").exists() {
         read_json(&dir.join("epoch.json"))
@@ -367,14 +372,14 @@ pub(crate) fn evaluate_frozen(
             "vavswarm: frozen {} in {}",
             template.controller.kind, template.scenario.location
         );
-        launch(&swarm, dir, verbose_nodes)?
+        launch(&swarm, dir, run)?
     };
     let figures = RunFigures::read(dir, Some(baseline_mj), seconds)?;
     write_json(&dir.join("epoch.json"), &figures)?;
     draw_run_figures(
         template,
         dir,
-        week,
+        run.week,
         &format!(
             "frozen {}, {}",
             template.controller.kind, template.scenario.location
@@ -415,7 +420,7 @@ pub fn train(args: TrainArgs) -> Result<()> {
             .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-train", template.name))),
     )?;
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    let baseline_mj = baseline(&template, &out.join("baseline"), args.run.verbose_nodes)?;
+    let baseline_mj = baseline(&template, &out.join("baseline"), &args.run)?;
     eprintln!(
         "vavswarm: training {} epochs into {} (baseline {:.0} MJ)",
         args.epochs,
@@ -423,14 +428,7 @@ pub fn train(args: TrainArgs) -> Result<()> {
         baseline_mj
     );
 
-    let (_, last) = train_epochs(
-        &template,
-        &out,
-        args.epochs,
-        baseline_mj,
-        args.run.week,
-        args.run.verbose_nodes,
-    )?;
+    let (_, last) = train_epochs(&template, &out, args.epochs, baseline_mj, &args.run)?;
     println!(
         "trained: {} (checkpoint of the last epoch: {})",
         out.display(),
@@ -533,15 +531,14 @@ pub fn evaluate(args: EvaluateArgs) -> Result<()> {
         let here = out.join(location.replace(['/', '\\', '.'], "_"));
         let base_dir =
             trained_baseline(&checkpoint_dir, &swarm).unwrap_or_else(|| here.join("baseline"));
-        let baseline_mj = baseline(&swarm, &base_dir, args.run.verbose_nodes)?;
+        let baseline_mj = baseline(&swarm, &base_dir, &args.run)?;
         let base = RunFigures::read(&base_dir, Some(baseline_mj), f64::NAN)?;
         let frozen = evaluate_frozen(
             &swarm,
             &checkpoint_dir,
             &here.join("dqn"),
             baseline_mj,
-            args.run.week,
-            args.run.verbose_nodes,
+            &args.run,
         )?;
         rows.push(EvaluationRow {
             location: location.clone(),

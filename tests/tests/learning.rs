@@ -204,3 +204,40 @@ fn every_controller_runs_through_the_swarm_and_compare_writes_the_table() {
         assert!(out.join(file).is_file(), "{file}");
     }
 }
+
+#[test]
+fn in_process_runs_record_exactly_what_the_swarm_records() {
+    let dir = tempfile::tempdir().unwrap();
+    // A seeded DQN learning from its first steps: any difference in what the controller
+    // saw, decided or learnt, in what the zone agents applied or the recorder wrote, shows.
+    let swarm = swarm_file(
+        dir.path(),
+        "same-records",
+        "[controller]\nkind = \"dqn\"\n[controller.dqn.learner]\nlearning_starts = 32\nbatch_size = 16\nseed = 5\n",
+    );
+    let run = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        ok(vavswarm()
+            .args(["launch", "--quiet", "--run-id", "same-records", "--out"])
+            .arg(&out)
+            .args(extra)
+            .arg(&swarm)
+            .output()
+            .unwrap());
+        out
+    };
+    let bus = run("bus", &[]);
+    let direct = run("direct", &["--in-process"]);
+    let steps = |run: &Path| std::fs::read_to_string(run.join("steps.csv")).unwrap();
+    assert_eq!(steps(&bus).lines().count() as u64, STEPS + 1);
+    assert!(
+        steps(&bus) == steps(&direct),
+        "steps.csv differs between the swarm and the in-process run"
+    );
+    assert_eq!(episode(&bus), episode(&direct));
+    let updates =
+        |run: &Path| json(&run.join("controller.json"))["controller"]["gradient_steps"].clone();
+    assert_eq!(updates(&bus), updates(&direct));
+    assert_eq!(updates(&direct).as_u64(), Some(STEPS - 1 - 32 + 1));
+    assert!(direct.join("checkpoint/learner.json").exists());
+}

@@ -26,7 +26,7 @@ use crate::swarm::SwarmFile;
 const IDLE_EXIT: Duration = Duration::from_secs(600);
 
 /// The controller the swarm file asks for, from its checkpoint if it names one.
-fn controller_of(swarm: &SwarmFile) -> Result<Box<dyn Controller>> {
+pub(crate) fn controller_of(swarm: &SwarmFile) -> Result<Box<dyn Controller>> {
     let node = &swarm.controller;
     let from = node.checkpoint.as_deref();
     let loading =
@@ -87,7 +87,7 @@ fn quantiles_us(samples: &mut [f64]) -> serde_json::Value {
 }
 
 /// When the episode ends: the checkpoint (learning controllers) and `controller.json`.
-fn finish(
+pub(crate) fn finish(
     swarm: &SwarmFile,
     run_dir: &Path,
     controller: &dyn Controller,

@@ -64,10 +64,7 @@ struct PlantNode {
 impl PlantNode {
     fn publish_pending(&mut self, energy: &vavswarm_plant::energyplus::StepEnergy) {
         if let Some(mut record) = self.pending.take() {
-            record.hvac_energy_j = energy.hvac_j;
-            record.heating_energy_j = energy.heating_j;
-            record.cooling_energy_j = energy.cooling_j;
-            record.fan_energy_j = energy.fans_j;
+            fill_energy(&mut record, energy);
             self.published_energy_j += energy.hvac_j;
             self.records += 1;
             if let Err(e) = self.bus.put(&Topic::Record, &record) {
@@ -156,11 +153,6 @@ impl Controller for PlantNode {
             return Decision::Stop;
         }
         let (site, sensors) = step_messages(&self.run_id, obs);
-        let (head, time, working) = (
-            site.header.clone().unwrap_or_default(),
-            site.time.unwrap_or_default(),
-            site.working_hours,
-        );
         let mut sent = self.bus.put(&Topic::Site, &site);
         for (i, zone) in sensors.iter().enumerate() {
             sent = sent.and(self.bus.put(&Topic::ZoneSensors(i as u32), zone));
@@ -170,49 +162,78 @@ impl Controller for PlantNode {
             return Decision::Stop;
         }
         let got = self.gather(obs.step);
-        let mut zones = Vec::with_capacity(self.zones);
         for (i, actuation) in got.iter().enumerate() {
-            let missed = actuation.is_none();
-            if let Some(a) = actuation {
-                self.applied[i] = Some(Setpoints {
-                    heating_c: a.heating_setpoint_c,
-                    cooling_c: a.cooling_setpoint_c,
-                });
-            } else {
-                self.missed += 1;
-            }
-            let z = &obs.zones[i];
-            zones.push(ZoneStep {
-                temperature_c: z.temperature_c,
-                rh_pct: z.rh_pct,
-                heating_setpoint_c: self.applied[i]
-                    .map(|s| s.heating_c)
-                    .unwrap_or(z.heating_setpoint_c),
-                cooling_setpoint_c: self.applied[i]
-                    .map(|s| s.cooling_c)
-                    .unwrap_or(z.cooling_setpoint_c),
-                policy: actuation.as_ref().map(|a| a.policy).unwrap_or_default(),
-                mode: actuation.as_ref().map(|a| a.mode).unwrap_or_default(),
-                missed,
-                dropped: actuation
-                    .as_ref()
-                    .map(|a| a.dropped)
-                    .unwrap_or(self.last_dropped[i]),
-            });
-            if let Some(a) = actuation {
-                self.last_dropped[i] = a.dropped;
+            match actuation {
+                Some(a) => self.applied[i] = Some(setpoints_of(a)),
+                None => self.missed += 1,
             }
         }
-        self.pending = Some(StepRecord {
-            header: Some(head),
-            time: Some(time),
-            outdoor_drybulb_c: obs.site.outdoor_drybulb_c,
-            outdoor_rh_pct: obs.site.outdoor_rh_pct,
-            working_hours: working,
-            zones,
-            ..Default::default()
-        });
+        self.pending = Some(step_record(
+            &site,
+            obs,
+            &got,
+            &self.applied,
+            &self.last_dropped,
+        ));
+        for (slot, actuation) in self.last_dropped.iter_mut().zip(&got) {
+            if let Some(a) = actuation {
+                *slot = a.dropped;
+            }
+        }
         Decision::Act(self.applied.clone())
+    }
+}
+
+/// A step record's energy, once the step is simulated.
+pub fn fill_energy(record: &mut StepRecord, energy: &vavswarm_plant::energyplus::StepEnergy) {
+    record.hvac_energy_j = energy.hvac_j;
+    record.heating_energy_j = energy.heating_j;
+    record.cooling_energy_j = energy.cooling_j;
+    record.fan_energy_j = energy.fans_j;
+}
+
+/// The set points an actuation asks for.
+pub fn setpoints_of(a: &ZoneActuation) -> Setpoints {
+    Setpoints {
+        heating_c: a.heating_setpoint_c,
+        cooling_c: a.cooling_setpoint_c,
+    }
+}
+
+/// The record of the step `obs` opens (its energy is filled in once simulated): each zone's
+/// readings, the set points in force (`applied`; `None`: the model's own) and what its
+/// actuation said, or that it missed the step.
+pub fn step_record(
+    site: &SiteObservation,
+    obs: &Observation,
+    actuations: &[Option<ZoneActuation>],
+    applied: &[Option<Setpoints>],
+    last_dropped: &[u64],
+) -> StepRecord {
+    let zones = obs
+        .zones
+        .iter()
+        .zip(actuations)
+        .zip(applied.iter().zip(last_dropped))
+        .map(|((z, actuation), (applied, last_dropped))| ZoneStep {
+            temperature_c: z.temperature_c,
+            rh_pct: z.rh_pct,
+            heating_setpoint_c: applied.map_or(z.heating_setpoint_c, |s| s.heating_c),
+            cooling_setpoint_c: applied.map_or(z.cooling_setpoint_c, |s| s.cooling_c),
+            policy: actuation.as_ref().map(|a| a.policy).unwrap_or_default(),
+            mode: actuation.as_ref().map(|a| a.mode).unwrap_or_default(),
+            missed: actuation.is_none(),
+            dropped: actuation.as_ref().map_or(*last_dropped, |a| a.dropped),
+        })
+        .collect();
+    StepRecord {
+        header: site.header.clone(),
+        time: site.time,
+        outdoor_drybulb_c: obs.site.outdoor_drybulb_c,
+        outdoor_rh_pct: obs.site.outdoor_rh_pct,
+        working_hours: site.working_hours,
+        zones,
+        ..Default::default()
     }
 }
 

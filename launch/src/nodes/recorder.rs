@@ -133,44 +133,109 @@ fn kpi_config(swarm: &SwarmFile) -> KpiConfig {
     }
 }
 
+/// What the recorder does with each record, bus or no bus: the KPIs, the reward column and
+/// `steps.csv`; at the end, `summary.json`.
+pub struct RecordSink {
+    run_id: String,
+    csv: BufWriter<File>,
+    step_reward: StepReward,
+    reward_sum: f64,
+    reward_steps: u64,
+    kpis: Kpis,
+    /// Each zone agent's dropped-message count, as its last record carried it.
+    dropped: Vec<u64>,
+}
+
+impl RecordSink {
+    /// A sink writing `steps.csv` into `run_dir`.
+    pub fn new(swarm: &SwarmFile, run_id: &str, run_dir: &Path) -> Result<Self> {
+        let csv_path = run_dir.join("steps.csv");
+        let mut csv = BufWriter::new(
+            File::create(&csv_path)
+                .with_context(|| format!("cannot write {}", csv_path.display()))?,
+        );
+        let mut header = String::from("step,sim_hours,outdoor_c,outdoor_rh,working_hours,hvac_j");
+        for i in 0..swarm.zones.count {
+            for f in [
+                "t_c",
+                "rh",
+                "heat_sp_c",
+                "cool_sp_c",
+                "policy",
+                "mode",
+                "missed",
+            ] {
+                header.push_str(&format!(",zone{i}_{f}"));
+            }
+        }
+        header.push_str(",reward");
+        writeln!(csv, "{header}")?;
+        Ok(RecordSink {
+            run_id: run_id.to_string(),
+            csv,
+            step_reward: StepReward::new(swarm.controller.dqn_config().reward),
+            reward_sum: 0.0,
+            reward_steps: 0,
+            kpis: Kpis::new(run_id, kpi_config(swarm)),
+            dropped: vec![0; swarm.zones.count as usize],
+        })
+    }
+
+    /// Records sunk so far.
+    pub fn steps(&self) -> u64 {
+        self.kpis.steps()
+    }
+
+    /// Adds one record: duplicates and strangers are counted by the KPIs, not written.
+    pub fn add(&mut self, record: &StepRecord) -> Result<()> {
+        if !self.kpis.add(record) {
+            return Ok(());
+        }
+        let reward = self.step_reward.of(record);
+        if reward.is_finite() {
+            self.reward_sum += reward;
+            self.reward_steps += 1;
+        }
+        csv_row(&mut self.csv, record, reward)?;
+        for (slot, zone) in self.dropped.iter_mut().zip(&record.zones) {
+            *slot = (*slot).max(zone.dropped);
+        }
+        Ok(())
+    }
+
+    /// Flushes `steps.csv` and writes `summary.json` into `run_dir`.
+    pub fn finish(mut self, run_dir: &Path, undecodable: u64) -> Result<()> {
+        self.csv.flush()?;
+        let dropped_by_zones: u64 = self.dropped.iter().sum();
+        let summary = serde_json::json!({
+            "run_id": self.run_id,
+            "kpis": self.kpis.summary(),
+            "reward": {
+                "mean_per_step": self.reward_sum / self.reward_steps.max(1) as f64,
+                "sum": self.reward_sum,
+                "steps": self.reward_steps,
+            },
+            "dropped_messages": { "by_zone_agents": dropped_by_zones, "undecodable_at_recorder": undecodable },
+        });
+        write_json(&run_dir.join("summary.json"), &summary)?;
+        tracing::info!(steps = self.kpis.steps(), "summary written");
+        Ok(())
+    }
+}
+
 pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
     let (run_id, mut bus, tx, events) = super::join(swarm, endpoint)?;
     bus.subscribe(&bus.keys.key(&Topic::Record), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx)?;
     bus.declare_alive("recorder")?;
 
-    let csv_path = run_dir.join("steps.csv");
-    let mut csv = BufWriter::new(
-        File::create(&csv_path).with_context(|| format!("cannot write {}", csv_path.display()))?,
-    );
-    let mut header = String::from("step,sim_hours,outdoor_c,outdoor_rh,working_hours,hvac_j");
-    for i in 0..swarm.zones.count {
-        for f in [
-            "t_c",
-            "rh",
-            "heat_sp_c",
-            "cool_sp_c",
-            "policy",
-            "mode",
-            "missed",
-        ] {
-            header.push_str(&format!(",zone{i}_{f}"));
-        }
-    }
-    header.push_str(",reward");
-    writeln!(csv, "{header}")?;
-    let mut step_reward = StepReward::new(swarm.controller.dqn_config().reward);
-    let (mut reward_sum, mut reward_steps) = (0.0, 0u64);
-
-    let mut kpis = Kpis::new(&run_id, kpi_config(swarm));
-    // Each zone agent's dropped-message count, as its last record carried it.
-    let mut dropped: Vec<u64> = vec![0; swarm.zones.count as usize];
+    let mut sink = RecordSink::new(swarm, &run_id, run_dir)?;
     let mut undecodable = 0u64;
     let mut finish: Option<(Instant, u64)> = None; // (when STOP came, steps it announced)
     let mut last_heard = Instant::now();
     loop {
         if let Some((since, steps)) = finish
-            && (kpis.steps() >= steps || since.elapsed() >= DRAIN)
+            && (sink.steps() >= steps || since.elapsed() >= DRAIN)
         {
             break;
         }
@@ -192,20 +257,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
             Err(_) => break,
         };
         match event {
-            Incoming::Record(record) => {
-                let fresh = kpis.add(&record); // duplicates and strangers are counted, not written
-                if fresh {
-                    let reward = step_reward.of(&record);
-                    if reward.is_finite() {
-                        reward_sum += reward;
-                        reward_steps += 1;
-                    }
-                    csv_row(&mut csv, &record, reward)?;
-                    for (slot, zone) in dropped.iter_mut().zip(&record.zones) {
-                        *slot = (*slot).max(zone.dropped);
-                    }
-                }
-            }
+            Incoming::Record(record) => sink.add(&record)?,
             // The plant's word that the episode is over, with the number of records it sent.
             Incoming::Episode(e) if e.kind() == Kind::Stop => {
                 finish = Some((Instant::now(), e.total_steps));
@@ -214,19 +266,5 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
             _ => {}
         }
     }
-    csv.flush()?;
-    let dropped_by_zones: u64 = dropped.iter().sum();
-    let summary = serde_json::json!({
-        "run_id": run_id,
-        "kpis": kpis.summary(),
-        "reward": {
-            "mean_per_step": reward_sum / reward_steps.max(1) as f64,
-            "sum": reward_sum,
-            "steps": reward_steps,
-        },
-        "dropped_messages": { "by_zone_agents": dropped_by_zones, "undecodable_at_recorder": undecodable },
-    });
-    write_json(&run_dir.join("summary.json"), &summary)?;
-    tracing::info!(steps = kpis.steps(), "summary written");
-    Ok(())
+    sink.finish(run_dir, undecodable)
 }

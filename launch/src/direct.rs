@@ -1,0 +1,273 @@
+//! `vavswarm launch --in-process`: the same run with no bus. The plant, the six zone agents,
+//! the controller and the recorder are the swarm's own code (the messages are the same
+//! protobuf structs), called one after another in this process instead of crossing zenoh.
+//! The run folder is the swarm's (steps.csv, summary.json, controller.json, plant.json,
+//! the checkpoint), so train, evaluate and compare read either.
+//!
+//! What it leaves out is what the bus is for: separate processes, restarts, timeouts and
+//! real gateways. What it keeps is the speed of the plant: the controller runs on a thread of
+//! its own, so a learning controller's gradient step overlaps EnergyPlus's simulation of the
+//! step, as it does in the swarm.
+
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, Sender, channel};
+use std::thread::JoinHandle;
+use std::time::Instant;
+
+use anyhow::{Result, anyhow};
+use indicatif::ProgressBar;
+use vavswarm_agents::controller::{Controller, StepInputs, ZoneDecision, commands};
+use vavswarm_agents::schedule::BuildingSchedule;
+use vavswarm_agents::zone::{ZoneAgent, ZoneAgentConfig};
+use vavswarm_plant::energyplus::{self, Decision, Engine, Observation, Setpoints, ZoneInfo};
+use vavswarm_proto::v1::{SiteObservation, StepRecord, ZoneState};
+
+use crate::nodes::plant::{
+    EPISODE, PlantReport, fill_energy, setpoints_of, step_messages, step_record,
+};
+use crate::nodes::recorder::RecordSink;
+use crate::swarm::SwarmFile;
+
+/// A step for the controller thread to decide.
+struct Ask {
+    site: SiteObservation,
+    states: Vec<ZoneState>,
+}
+
+/// The controller on its own thread: it answers an [`Ask`] at once, then runs its
+/// `after_decision` (learning) while the plant simulates; the next ask waits for it.
+struct ControllerThread {
+    asks: Sender<Ask>,
+    answers: Receiver<Vec<ZoneDecision>>,
+    handle: JoinHandle<(Box<dyn Controller>, Vec<f64>, Vec<f64>)>,
+}
+
+impl ControllerThread {
+    fn start(mut controller: Box<dyn Controller>) -> Self {
+        let (asks, ask_rx) = channel::<Ask>();
+        let (answer_tx, answers) = channel();
+        let handle = std::thread::spawn(move || {
+            controller.start_episode(EPISODE);
+            let (mut decide_us, mut learn_us) = (Vec::new(), Vec::new());
+            for ask in ask_rx {
+                let started = Instant::now();
+                let decisions = controller.decide(&StepInputs {
+                    site: &ask.site,
+                    zones: &ask.states,
+                });
+                let decided = Instant::now();
+                if answer_tx.send(decisions).is_err() {
+                    break;
+                }
+                controller.after_decision();
+                decide_us.push((decided - started).as_secs_f64() * 1e6);
+                learn_us.push(decided.elapsed().as_secs_f64() * 1e6);
+            }
+            (controller, decide_us, learn_us)
+        });
+        ControllerThread {
+            asks,
+            answers,
+            handle,
+        }
+    }
+}
+
+/// The run as one EnergyPlus controller: zone agents, controller and recorder in a row.
+struct DirectRun {
+    run_id: String,
+    agents: Vec<ZoneAgent>,
+    controller: Option<ControllerThread>,
+    sink: RecordSink,
+    applied: Vec<Option<Setpoints>>,
+    pending: Option<StepRecord>,
+    published_energy_j: f64,
+    progress: ProgressBar,
+    first_day: u32,
+    /// Set by Ctrl-C: stop after this step, with the records so far written.
+    interrupted: Arc<AtomicBool>,
+    error: Option<anyhow::Error>,
+}
+
+impl DirectRun {
+    fn sink_pending(&mut self, energy: &energyplus::StepEnergy) {
+        if let Some(mut record) = self.pending.take() {
+            fill_energy(&mut record, energy);
+            self.published_energy_j += energy.hvac_j;
+            if let Err(e) = self.sink.add(&record) {
+                self.error.get_or_insert(e);
+            }
+        }
+    }
+
+    fn step(&mut self, obs: &Observation) -> Result<Vec<Option<Setpoints>>> {
+        let (site, sensors) = step_messages(&self.run_id, obs);
+        let mut states = Vec::with_capacity(sensors.len());
+        for (agent, sensors) in self.agents.iter_mut().zip(&sensors) {
+            // The plant's own readings: a zone agent that rejects one is a bug, not noise.
+            let state = agent.on_sensors(sensors).ok_or_else(|| {
+                anyhow!(
+                    "zone {} rejected the plant's sensors at step {}: {:?}",
+                    sensors.zone,
+                    obs.step,
+                    agent.counters()
+                )
+            })?;
+            states.push(state);
+        }
+        if let Some(controller) = &self.controller {
+            let head = site.header.clone().unwrap_or_default();
+            controller
+                .asks
+                .send(Ask {
+                    site: site.clone(),
+                    states,
+                })
+                .map_err(|_| anyhow!("the controller thread ended early"))?;
+            let decisions = controller
+                .answers
+                .recv()
+                .map_err(|_| anyhow!("the controller thread ended early"))?;
+            for command in commands(&self.run_id, &head, &decisions, "in-process") {
+                if let Some(agent) = self.agents.get_mut(command.zone as usize) {
+                    agent.on_command(&command);
+                }
+            }
+        }
+        let actuations: Vec<_> = self
+            .agents
+            .iter_mut()
+            .map(|a| Some(a.actuation()))
+            .collect();
+        for (slot, a) in self.applied.iter_mut().zip(&actuations) {
+            *slot = a.as_ref().map(setpoints_of);
+        }
+        let no_drops = vec![0; actuations.len()];
+        self.pending = Some(step_record(
+            &site,
+            obs,
+            &actuations,
+            &self.applied,
+            &no_drops,
+        ));
+        if let Some(t) = site.time {
+            self.progress
+                .set_position(u64::from(t.day_of_year.saturating_sub(self.first_day)));
+        }
+        Ok(self.applied.clone())
+    }
+}
+
+impl energyplus::Controller for DirectRun {
+    fn start(&mut self, zones: &[ZoneInfo]) {
+        if zones.len() != self.agents.len() {
+            self.error = Some(anyhow!(
+                "the model has {} controllable zones but the swarm file has {}: set zones.count = {}",
+                zones.len(),
+                self.agents.len(),
+                zones.len()
+            ));
+        }
+        self.applied = vec![None; zones.len()];
+    }
+
+    fn decide(&mut self, obs: &Observation) -> Decision {
+        self.sink_pending(&obs.last_step_energy);
+        if self.error.is_some() || self.interrupted.load(Ordering::SeqCst) {
+            return Decision::Stop;
+        }
+        match self.step(obs) {
+            Ok(applied) => Decision::Act(applied),
+            Err(e) => {
+                self.error = Some(e);
+                Decision::Stop
+            }
+        }
+    }
+}
+
+/// Runs `swarm` in this process into `run_dir` (which must exist); writes the swarm's run
+/// files. Returns whether the run period completed (false: stopped by `interrupted`).
+pub fn run(
+    swarm: &SwarmFile,
+    run_dir: &Path,
+    show_progress: bool,
+    interrupted: Arc<AtomicBool>,
+) -> Result<bool> {
+    let run_id = swarm.run_id.clone().unwrap_or_else(|| swarm.name.clone());
+    let engine = Engine::find_or_provision()?;
+    let prepared = swarm.scenario.prepare(&engine)?;
+    let controller = match swarm.controller.kind.as_str() {
+        "none" => None,
+        _ => Some(ControllerThread::start(
+            crate::nodes::controller::controller_of(swarm)?,
+        )),
+    };
+    let agents = (0..swarm.zones.count)
+        .map(|zone| {
+            let mut agent = ZoneAgent::new(ZoneAgentConfig {
+                run_id: run_id.clone(),
+                zone,
+                fallback_after_steps: swarm.timeouts.fallback_after_steps,
+                schedule: BuildingSchedule::default(),
+            });
+            agent.start_episode(EPISODE);
+            agent
+        })
+        .collect();
+    let days = swarm.scenario.run_period.days();
+    let node = DirectRun {
+        run_id: run_id.clone(),
+        agents,
+        controller,
+        sink: RecordSink::new(swarm, &run_id, run_dir)?,
+        applied: Vec::new(),
+        pending: None,
+        published_energy_j: 0.0,
+        progress: crate::baseline::day_progress(days, &run_id, show_progress),
+        first_day: swarm.scenario.run_period.begin.day_of_year(),
+        interrupted,
+        error: None,
+    };
+    let started = Instant::now();
+    let (summary, mut node) =
+        energyplus::run(&engine, prepared.run_spec(run_dir.join("energyplus")), node)?;
+    node.progress.finish_and_clear();
+    // The last step's energy is only known now: the run total minus what was recorded.
+    node.sink_pending(&energyplus::StepEnergy {
+        hvac_j: summary.energy.hvac_j - node.published_energy_j,
+        ..Default::default()
+    });
+    if let Some(e) = node.error.take() {
+        return Err(e);
+    }
+    node.sink.finish(run_dir, 0)?;
+    if let Some(thread) = node.controller.take() {
+        drop(thread.asks);
+        let (controller, mut decide_us, mut learn_us) = thread
+            .handle
+            .join()
+            .map_err(|_| anyhow!("the controller thread panicked"))?;
+        crate::nodes::controller::finish(
+            swarm,
+            run_dir,
+            controller.as_ref(),
+            &mut decide_us,
+            &mut learn_us,
+        )?;
+    }
+    let report = PlantReport {
+        steps: summary.steps,
+        zones: summary.zones.clone(),
+        hvac_energy_j: summary.energy.hvac_j,
+        missed_zone_steps: 0,
+        stopped_early: summary.stopped_early,
+        barrier_wait_p50_us: 0.0,
+        barrier_wait_p99_us: 0.0,
+        seconds: started.elapsed().as_secs_f64(),
+    };
+    crate::output::write_json(&run_dir.join("plant.json"), &report)?;
+    Ok(!summary.stopped_early)
+}
