@@ -36,12 +36,15 @@ struct Ask {
     states: Vec<ZoneState>,
 }
 
+/// What the controller thread hands back: the controller, its decide and learning times, µs.
+type Finished = (Box<dyn Controller>, Vec<f64>, Vec<f64>);
+
 /// The controller on its own thread: it answers an [`Ask`] at once, then runs its
 /// `after_decision` (learning) while the plant simulates; the next ask waits for it.
 struct ControllerThread {
     asks: Sender<Ask>,
     answers: Receiver<Vec<ZoneDecision>>,
-    handle: JoinHandle<(Box<dyn Controller>, Vec<f64>, Vec<f64>)>,
+    handle: JoinHandle<Finished>,
 }
 
 impl ControllerThread {
