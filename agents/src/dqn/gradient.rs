@@ -1,6 +1,7 @@
 //! The TD loss's gradient written out by hand, because it is cheaper than candle's autograd
-//! for this one loss: only Q(s, a) of the action taken has a gradient, so the output layer's
-//! gradient is one row per sample (a scatter, not a matmul), and the bias additions and
+//! for this one loss: only the outputs that make up Q(s, a) of the action taken have a
+//! gradient (one for the joint head, one per zone for the per-zone head), so the output
+//! layer's gradient is a few rows per sample (a scatter, not a matmul), and the bias additions and
 //! column sums that candle runs as slow broadcast kernels are plain loops here. The dense
 //! products (a hidden layer forward and backward) stay candle matmuls.
 //!
@@ -72,39 +73,44 @@ pub fn forward(net: &QNetwork, states: &[f32], batch: usize) -> Result<Activatio
     Ok(Activations { batch, layers })
 }
 
-/// The MSE TD loss of `Q(states, actions)` against `targets` and its gradient for every
-/// variable of `net`, in [`QNetwork::vars`] order (weight, bias, weight, bias, …), each
-/// flattened row-major.
+/// The MSE TD loss of Q(s_r, a_r) against `targets` and its gradient for every variable of
+/// `net`, in [`QNetwork::vars`] order (weight, bias, weight, bias, …), each flattened
+/// row-major. Q(s_r, a_r) is the sum of the network outputs `outputs[r·k..(r+1)·k]` of row
+/// r, k = outputs per target: one (the joint action) or one per zone (a per-zone head).
 pub fn td_loss_gradients(
     net: &QNetwork,
     states: &[f32],
-    actions: &[u32],
+    outputs: &[u32],
     targets: &[f32],
 ) -> Result<(f32, Vec<Vec<f32>>)> {
-    let batch = actions.len();
-    if targets.len() != batch || batch == 0 {
+    let batch = targets.len();
+    if batch == 0 || outputs.is_empty() || !outputs.len().is_multiple_of(batch) {
         return Err(DqnError::Input(format!(
-            "{batch} actions and {} targets: need one target per action, at least one",
-            targets.len()
+            "{} outputs for {batch} targets: need the same number of outputs per target, \
+             at least one target",
+            outputs.len()
         )));
     }
+    let per_row = outputs.len() / batch;
     let sizes = net.sizes();
-    let n_actions = *sizes.last().unwrap_or(&0);
-    if let Some(bad) = actions.iter().find(|&&a| a as usize >= n_actions) {
+    let n_out = *sizes.last().unwrap_or(&0);
+    if let Some(bad) = outputs.iter().find(|&&a| a as usize >= n_out) {
         return Err(DqnError::Input(format!(
-            "action {bad} out of range 0..{n_actions}"
+            "output {bad} out of range 0..{n_out}"
         )));
     }
     let act = forward(net, states, batch)?;
     let vars = net.vars();
     let layers = vars.len() / 2;
+    let picked = |r: usize| &outputs[r * per_row..(r + 1) * per_row];
 
-    // dL/dQ(s_r, a_r), the only non-zero entry of row r of the output gradient.
+    // dL/dQ(s_r, a_r): the gradient of each output of row r that Q(s_r, a_r) sums.
     let q = act.q_values();
     let mut loss = 0.0f32;
     let dq: Vec<f32> = (0..batch)
         .map(|r| {
-            let diff = q[r * n_actions + actions[r] as usize] - targets[r];
+            let q_sa: f32 = picked(r).iter().map(|&j| q[r * n_out + j as usize]).sum();
+            let diff = q_sa - targets[r];
             loss += diff * diff;
             2.0 * diff / batch as f32
         })
@@ -112,17 +118,19 @@ pub fn td_loss_gradients(
     loss /= batch as f32;
 
     let mut grads = vec![Vec::new(); vars.len()];
-    // Output layer: a scatter of one scaled input row per sample.
+    // Output layer: a scatter of the scaled input row into each picked output's row.
     let width = sizes[layers - 1];
     let input = &act.layers[layers - 1];
-    let mut d_weight = vec![0.0f32; n_actions * width];
-    let mut d_bias = vec![0.0f32; n_actions];
-    for (r, (&a, &g)) in actions.iter().zip(&dq).enumerate() {
-        let a = a as usize;
-        d_bias[a] += g;
-        let row = &mut d_weight[a * width..(a + 1) * width];
-        for (w, h) in row.iter_mut().zip(&input[r * width..(r + 1) * width]) {
-            *w += g * h;
+    let mut d_weight = vec![0.0f32; n_out * width];
+    let mut d_bias = vec![0.0f32; n_out];
+    for (r, &g) in dq.iter().enumerate() {
+        for &j in picked(r) {
+            let j = j as usize;
+            d_bias[j] += g;
+            let row = &mut d_weight[j * width..(j + 1) * width];
+            for (w, h) in row.iter_mut().zip(&input[r * width..(r + 1) * width]) {
+                *w += g * h;
+            }
         }
     }
     grads[2 * (layers - 1)] = d_weight;
@@ -130,15 +138,21 @@ pub fn td_loss_gradients(
     if layers == 1 {
         return Ok((loss, grads));
     }
-    // dz of the last hidden layer: dQ times the taken action's weight row, through the ReLU.
+    // dz of the last hidden layer: dQ times the picked outputs' weight rows, through the ReLU.
     let weight = flat(vars[2 * (layers - 1)].as_tensor())?;
     let mut dz = vec![0.0f32; batch * width];
-    for (r, (&a, &g)) in actions.iter().zip(&dq).enumerate() {
-        let w_row = &weight[a as usize * width..(a as usize + 1) * width];
+    for (r, &g) in dq.iter().enumerate() {
         let out = &mut dz[r * width..(r + 1) * width];
-        let h = &input[r * width..(r + 1) * width];
-        for ((d, w), h) in out.iter_mut().zip(w_row).zip(h) {
-            *d = if *h > 0.0 { g * w } else { 0.0 };
+        for &j in picked(r) {
+            let w_row = &weight[j as usize * width..(j as usize + 1) * width];
+            for (d, w) in out.iter_mut().zip(w_row) {
+                *d += g * w;
+            }
+        }
+        for (d, h) in out.iter_mut().zip(&input[r * width..(r + 1) * width]) {
+            if *h <= 0.0 {
+                *d = 0.0;
+            }
         }
     }
     // Hidden layers, last to first: dense products through candle.
@@ -174,25 +188,25 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    /// The same loss through candle's autograd, the reference.
+    /// The same loss through candle's autograd, the reference: Q(s_r, a_r) as the row sum
+    /// of the outputs times a mask that counts how often each output is picked.
     fn autograd(
         net: &QNetwork,
         states: &[f32],
-        actions: &[u32],
+        outputs: &[u32],
         targets: &[f32],
     ) -> (f32, Vec<Vec<f32>>) {
-        let b = actions.len();
+        let b = targets.len();
+        let (k, n_out) = (outputs.len() / b, *net.sizes().last().unwrap());
         let dev = &Device::Cpu;
+        let mut mask = vec![0.0f32; b * n_out];
+        for (i, &j) in outputs.iter().enumerate() {
+            mask[(i / k) * n_out + j as usize] += 1.0;
+        }
         let x = Tensor::from_slice(states, (b, net.sizes()[0]), dev).unwrap();
-        let a = Tensor::from_slice(actions, (b, 1), dev).unwrap();
+        let m = Tensor::from_slice(&mask, (b, n_out), dev).unwrap();
         let y = Tensor::from_slice(targets, b, dev).unwrap();
-        let q_sa = net
-            .forward(&x)
-            .unwrap()
-            .gather(&a, 1)
-            .unwrap()
-            .squeeze(1)
-            .unwrap();
+        let q_sa = (net.forward(&x).unwrap() * m).unwrap().sum(1).unwrap();
         let loss = candle_nn::loss::mse(&q_sa, &y).unwrap();
         let grads = loss.backward().unwrap();
         let per_var = net
@@ -203,17 +217,19 @@ mod tests {
         (loss.to_scalar::<f32>().unwrap(), per_var)
     }
 
-    fn case(sizes: &[usize], batch: usize, seed: u64) {
+    fn case(sizes: &[usize], batch: usize, per_row: usize, seed: u64) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let net = QNetwork::new(sizes, &mut rng).unwrap();
         let states: Vec<f32> = (0..batch * sizes[0])
             .map(|_| rng.random_range(-1.0..1.0))
             .collect();
-        let n_actions = *sizes.last().unwrap() as u32;
-        let actions: Vec<u32> = (0..batch).map(|_| rng.random_range(0..n_actions)).collect();
+        let n_out = *sizes.last().unwrap() as u32;
+        let outputs: Vec<u32> = (0..batch * per_row)
+            .map(|_| rng.random_range(0..n_out))
+            .collect();
         let targets: Vec<f32> = (0..batch).map(|_| rng.random_range(-5.0..5.0)).collect();
-        let (loss, grads) = td_loss_gradients(&net, &states, &actions, &targets).unwrap();
-        let (ref_loss, ref_grads) = autograd(&net, &states, &actions, &targets);
+        let (loss, grads) = td_loss_gradients(&net, &states, &outputs, &targets).unwrap();
+        let (ref_loss, ref_grads) = autograd(&net, &states, &outputs, &targets);
         assert!(
             (loss - ref_loss).abs() <= 1e-5 * ref_loss.abs().max(1.0),
             "{loss} vs {ref_loss}"
@@ -241,17 +257,19 @@ mod tests {
 
     #[test]
     fn gradients_equal_candles_autograd() {
-        case(&[14, 128, 128, 64], 128, 1);
-        case(&[5, 7, 3], 9, 2); // one hidden layer, repeated actions likely
-        case(&[4, 6, 5, 8, 2], 3, 3); // three hidden layers
-        case(&[3, 4], 5, 4); // no hidden layer
+        case(&[14, 128, 128, 64], 128, 1, 1); // the paper's joint head
+        case(&[14, 128, 128, 12], 128, 6, 2); // a per-zone head: six outputs per row
+        case(&[5, 7, 3], 9, 1, 3); // one hidden layer, repeated actions likely
+        case(&[4, 6, 5, 8, 2], 3, 2, 4); // three hidden layers, an output picked twice
+        case(&[3, 4], 5, 1, 5); // no hidden layer
     }
 
     #[test]
     fn bad_inputs_are_errors() {
         let net = QNetwork::new(&[3, 4, 2], &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
-        assert!(td_loss_gradients(&net, &[0.0; 3], &[2], &[0.0]).is_err()); // action 2 of 2
+        assert!(td_loss_gradients(&net, &[0.0; 3], &[2], &[0.0]).is_err()); // output 2 of 2
         assert!(td_loss_gradients(&net, &[0.0; 3], &[0], &[]).is_err());
+        assert!(td_loss_gradients(&net, &[0.0; 6], &[0, 1, 0], &[0.0, 0.0]).is_err()); // 3 for 2
         assert!(td_loss_gradients(&net, &[0.0; 2], &[0], &[0.0]).is_err());
     }
 }

@@ -42,6 +42,20 @@ pub const DEFAULT_BETA2: f64 = 0.999;
 /// Adam ε (in the denominator).
 pub const DEFAULT_ADAM_EPS: f64 = 1e-8;
 
+/// How the network's outputs give the Q-value of a joint action.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum QHead {
+    /// The paper's: one output per joint action (2^zones).
+    #[default]
+    Joint,
+    /// Ours: two outputs per zone (OFF, ON), and Q(s, a) = Σ_i q_i(s, a_i). Every
+    /// transition teaches every zone's pair, not only the one joint action taken, and the
+    /// greedy joint action is each zone's better policy. It assumes the zones' values add up,
+    /// which the state (all six temperatures) lets each pair correct for.
+    PerZone,
+}
+
 /// The learner's hyper-parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -74,6 +88,8 @@ pub struct LearnerConfig {
     pub target_update_every: u64,
     /// The seed of everything random.
     pub seed: u64,
+    /// Joint (the paper's) or per-zone Q-values.
+    pub q_head: QHead,
 }
 
 impl Default for LearnerConfig {
@@ -93,6 +109,7 @@ impl Default for LearnerConfig {
             epsilon_decay_steps: 0,
             target_update_every: DEFAULT_TARGET_UPDATE_EVERY,
             seed: 0,
+            q_head: QHead::Joint,
         }
     }
 }
@@ -137,26 +154,27 @@ pub fn td_target(
     Ok((rewards + bootstrap)?) //                            r + γ·max_a' Q_target(s', a')
 }
 
-/// [`td_target`] on plain slices: `q_next` is `batch × actions`, row-major.
+/// [`td_target`] on plain slices, from max_a' Q_target(s', a') of each next state.
 pub fn td_targets(
     rewards: &[f32],
     not_terminal: &[f32],
-    q_next: &[f32],
+    max_q_next: &[f32],
     gamma: f64,
 ) -> Result<Vec<f32>> {
     let b = rewards.len();
-    if b == 0 || not_terminal.len() != b || !q_next.len().is_multiple_of(b) {
+    if b == 0 || not_terminal.len() != b || max_q_next.len() != b {
         return Err(DqnError::Input(format!(
-            "TD targets of {b} rewards, {} flags and {} Q-values",
+            "TD targets of {b} rewards, {} flags and {} next values",
             not_terminal.len(),
-            q_next.len()
+            max_q_next.len()
         )));
     }
     let gamma = gamma as f32;
-    Ok(q_next
-        .chunks(q_next.len() / b)
-        .zip(rewards.iter().zip(not_terminal))
-        .map(|(q, (r, nt))| r + gamma * nt * q.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x)))
+    Ok(rewards
+        .iter()
+        .zip(not_terminal)
+        .zip(max_q_next)
+        .map(|((r, nt), q)| r + gamma * nt * q)
         .collect())
 }
 
@@ -168,6 +186,8 @@ pub struct Learner {
     target: QNetwork,
     adam: Adam,
     replay: ReplayBuffer,
+    /// Joint actions (the network's outputs are these or two per zone, by `config.q_head`).
+    actions: usize,
     explore_rng: ChaCha8Rng,
     replay_rng: ChaCha8Rng,
     /// Gradient steps done.
@@ -201,7 +221,16 @@ impl Learner {
                 "state size and action count must be > 0".into(),
             ));
         }
-        let sizes = Self::sizes_of(&config, state_dim, actions);
+        let outputs = match config.q_head {
+            QHead::Joint => actions,
+            QHead::PerZone if zones > 0 => 2 * zones,
+            QHead::PerZone => {
+                return Err(DqnError::Config(
+                    "q_head = \"per_zone\" needs a learner built for zones".into(),
+                ));
+            }
+        };
+        let sizes = Self::sizes_of(&config, state_dim, outputs);
         let stream = |n: u64| {
             let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
             rng.set_stream(n);
@@ -218,6 +247,7 @@ impl Learner {
             replay_rng: stream(2),
             config,
             zones,
+            actions,
             online,
             target,
             adam,
@@ -284,9 +314,35 @@ impl Learner {
         c.epsilon_start + (c.epsilon_end - c.epsilon_start) * done
     }
 
-    /// Q-values of `state` from the online network.
+    /// Q-values of every joint action in `state`, from the online network.
     pub fn q_values(&self, state: &[f32]) -> Result<Vec<f32>> {
-        self.online.q_values(state)
+        let out = self.online.q_values(state)?;
+        Ok(match self.config.q_head {
+            QHead::Joint => out,
+            QHead::PerZone => (0..self.actions)
+                .map(|a| (0..self.zones).map(|i| out[2 * i + ((a >> i) & 1)]).sum())
+                .collect(),
+        })
+    }
+
+    /// max_a' Q(s', a') of one row of network outputs.
+    fn max_q(&self, out: &[f32]) -> f32 {
+        let max = |q: &[f32]| q.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x));
+        match self.config.q_head {
+            QHead::Joint => max(out),
+            QHead::PerZone => out.chunks(2).map(max).sum(),
+        }
+    }
+
+    /// The network outputs whose sum is Q(s, a), for each action of a batch, flattened.
+    fn outputs_of(&self, actions: &[u32]) -> Vec<u32> {
+        match self.config.q_head {
+            QHead::Joint => actions.to_vec(),
+            QHead::PerZone => actions
+                .iter()
+                .flat_map(|&a| (0..self.zones as u32).map(move |i| 2 * i + ((a >> i) & 1)))
+                .collect(),
+        }
     }
 
     /// The greedy action: the first action of highest Q-value.
@@ -312,8 +368,7 @@ impl Learner {
         let epsilon = self.epsilon();
         self.explore_steps += 1;
         if self.explore_rng.random::<f64>() < epsilon {
-            let actions = *self.online.sizes().last().unwrap_or(&1);
-            Ok(self.explore_rng.random_range(0..actions))
+            Ok(self.explore_rng.random_range(0..self.actions))
         } else {
             self.greedy(state)
         }
@@ -321,8 +376,7 @@ impl Learner {
 
     /// Stores a transition.
     pub fn observe(&mut self, transition: &Transition) -> Result<()> {
-        let actions = *self.online.sizes().last().unwrap_or(&1);
-        if transition.action >= actions {
+        if transition.action >= self.actions {
             return Err(DqnError::Input(format!(
                 "action {} out of range",
                 transition.action
@@ -355,14 +409,24 @@ impl Learner {
     pub fn train_on(&mut self, batch: &Batch) -> Result<f32> {
         let b = batch.size;
         let q_next = gradient::forward(&self.target, &batch.next_states, b)?;
+        let width = q_next.q_values().len() / b.max(1);
+        let max_next: Vec<f32> = q_next
+            .q_values()
+            .chunks(width.max(1))
+            .map(|row| self.max_q(row))
+            .collect();
         let targets = td_targets(
             &batch.rewards,
             &batch.not_terminal,
-            q_next.q_values(),
+            &max_next,
             self.config.gamma,
         )?;
-        let (loss, grads) =
-            gradient::td_loss_gradients(&self.online, &batch.states, &batch.actions, &targets)?;
+        let (loss, grads) = gradient::td_loss_gradients(
+            &self.online,
+            &batch.states,
+            &self.outputs_of(&batch.actions),
+            &targets,
+        )?;
         self.adam.step_flat(&grads, &self.config)?;
 
         self.updates += 1;
@@ -449,10 +513,12 @@ mod tests {
         let flat = td_targets(
             &[1.0, -2.0, 0.5],
             &[1.0, 0.0, 1.0],
-            &[0.5, 3.0, 10.0, 1.0, -4.0, -1.0],
+            &[3.0, 10.0, -1.0], // the rows' maxima
             0.9,
         );
-        assert_eq!(flat.unwrap(), got);
+        for (f, g) in flat.unwrap().iter().zip(&got) {
+            assert!((f - g).abs() < 1e-6);
+        }
         assert!(td_targets(&[1.0], &[1.0, 1.0], &[0.0], 0.9).is_err());
         for (g, w) in got.iter().zip([3.7f32, -2.0, -0.4]) {
             assert!((g - w).abs() < 1e-6, "{got:?}");
@@ -605,5 +671,63 @@ mod tests {
             })
             .count();
         assert!(correct >= 180, "{correct}/200 greedy actions right");
+    }
+
+    #[test]
+    fn per_zone_head_sums_zone_values_and_learns_a_per_zone_bandit() {
+        // Three zones (state of 2 + 2·3 = 8): zone i's right policy is ON when s[i] > 0.5, and
+        // the reward counts the zones whose policy is right, so the values add up by zone.
+        let zones = 3;
+        let right = |s: &[f32]| (0..zones).fold(0, |a, i| a | (usize::from(s[i] > 0.5) << i));
+        let config = LearnerConfig {
+            hidden: vec![64, 64],
+            gamma: 0.0,
+            batch_size: 64,
+            learning_starts: 64,
+            q_head: QHead::PerZone,
+            ..LearnerConfig::default()
+        };
+        let mut l = Learner::new(config, zones).unwrap();
+        assert_eq!(l.online().sizes().last(), Some(&6), "two outputs per zone");
+        let dim = state::state_dim(zones);
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let state = |rng: &mut ChaCha8Rng| (0..dim).map(|_| rng.random()).collect::<Vec<f32>>();
+        // Q of a joint action is the sum of its zones' outputs.
+        let s = state(&mut rng);
+        let out = l.online().q_values(&s).unwrap();
+        let q = l.q_values(&s).unwrap();
+        assert_eq!(q.len(), 8);
+        let a = 0b101;
+        assert!((q[a] - (out[1] + out[2] + out[5])).abs() < 1e-6);
+        for _ in 0..2000 {
+            let s = state(&mut rng);
+            let a = rng.random_range(0..8);
+            let hits = (0..zones)
+                .filter(|i| (a ^ right(&s)) & (1 << i) == 0)
+                .count();
+            l.observe(&Transition {
+                next_state: s.clone(),
+                state: s,
+                action: a,
+                reward: hits as f32,
+                terminal: false,
+                truncated: false,
+            })
+            .unwrap();
+            l.train_step().unwrap();
+        }
+        let correct = (0..200)
+            .filter(|_| {
+                let s = state(&mut rng);
+                l.greedy(&s).unwrap() == right(&s)
+            })
+            .count();
+        assert!(correct >= 180, "{correct}/200 greedy joint actions right");
+        // A per-zone head needs zones to split the action by.
+        let per_zone = LearnerConfig {
+            q_head: QHead::PerZone,
+            ..LearnerConfig::default()
+        };
+        assert!(Learner::with_sizes(per_zone, 4, 4).is_err());
     }
 }
