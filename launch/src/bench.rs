@@ -497,67 +497,6 @@ fn dqn(end: MonthDay, steps: u32, out: &std::path::Path, json: bool) -> Result<(
     Ok(())
 }
 
-/// One controller driving the plant in-process: the zone agents' logic without the bus
-/// (sensors -> state -> the controller's decision -> command -> set points), timed.
-struct InProcess {
-    controller: Box<dyn vavswarm_agents::controller::Controller>,
-    zones: Vec<vavswarm_agents::zone::ZoneAgent>,
-    decide_us: Vec<f64>,
-    learn_us: Vec<f64>,
-}
-
-impl vavswarm_plant::energyplus::Controller for InProcess {
-    fn decide(&mut self, obs: &Observation) -> Decision {
-        use vavswarm_agents::controller::{StepInputs, commands};
-        use vavswarm_agents::zone::{ZoneAgent, ZoneAgentConfig};
-        let (site, sensors) = crate::nodes::plant::step_messages("bench", obs);
-        if self.zones.len() != sensors.len() {
-            self.zones = (0u32..sensors.len() as u32)
-                .map(|i| {
-                    let mut agent = ZoneAgent::new(ZoneAgentConfig::new("bench", i));
-                    agent.start_episode(crate::nodes::plant::EPISODE);
-                    agent
-                })
-                .collect();
-        }
-        let states: Vec<_> = self
-            .zones
-            .iter_mut()
-            .zip(&sensors)
-            .filter_map(|(agent, s)| agent.on_sensors(s))
-            .collect();
-        if states.len() == sensors.len() {
-            let started = Instant::now();
-            let decisions = self.controller.decide(&StepInputs {
-                site: &site,
-                zones: &states,
-            });
-            let decided = Instant::now();
-            self.controller.after_decision();
-            self.decide_us.push((decided - started).as_secs_f64() * 1e6);
-            self.learn_us.push(decided.elapsed().as_secs_f64() * 1e6);
-            let head = site.header.clone().unwrap_or_default();
-            for command in commands("bench", &head, &decisions, self.controller.name()) {
-                if let Some(agent) = self.zones.get_mut(command.zone as usize) {
-                    agent.on_command(&command);
-                }
-            }
-        }
-        let setpoints = self
-            .zones
-            .iter_mut()
-            .map(|agent| {
-                let a = agent.actuation();
-                Some(vavswarm_plant::energyplus::Setpoints {
-                    heating_c: a.heating_setpoint_c,
-                    cooling_c: a.cooling_setpoint_c,
-                })
-            })
-            .collect();
-        Decision::Act(setpoints)
-    }
-}
-
 #[derive(Debug, Serialize)]
 struct ControllerCost {
     controller: String,
@@ -570,9 +509,7 @@ struct ControllerCost {
 
 fn controllers(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
     use vavswarm_agents::controller::ScheduleController;
-    let engine = crate::engine()?;
     let scenario = until(end);
-    let prepared = scenario.prepare(&engine)?;
     let _ = std::fs::remove_dir_all(out);
     let made: Vec<Box<dyn vavswarm_agents::controller::Controller>> = vec![
         Box::new(ScheduleController::default()),
@@ -593,16 +530,23 @@ fn controllers(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
     let mut runs = Vec::new();
     for controller in made {
         let name = controller.name().to_string();
-        let node = InProcess {
-            controller,
-            zones: Vec::new(),
-            decide_us: Vec::new(),
-            learn_us: Vec::new(),
+        let swarm = crate::swarm::SwarmFile {
+            name: format!("bench-{name}"),
+            scenario: scenario.clone(),
+            ..toml::from_str("")?
         };
+        let dir = out.join(&name);
+        std::fs::create_dir_all(&dir)?;
         let t = Instant::now();
-        let (_, node) = energyplus::run(&engine, prepared.run_spec(out.join(&name)), node)?;
+        let outcome = crate::direct::run_controller(
+            &swarm,
+            &dir,
+            Some(controller),
+            false,
+            Default::default(),
+        )?;
         eprintln!("  {name:<10} {:.1} s", t.elapsed().as_secs_f64());
-        runs.push(node);
+        runs.extend(outcome.controller);
     }
     let quantile = |v: &mut Vec<f64>, q: f64| {
         v.sort_by(f64::total_cmp);
@@ -611,14 +555,14 @@ fn controllers(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
     let year_steps = 365.0 * 24.0 * 12.0;
     let costs: Vec<ControllerCost> = runs
         .into_iter()
-        .map(|mut t| {
-            let n = t.decide_us.len().max(1) as f64;
-            let mean = (t.decide_us.iter().sum::<f64>() + t.learn_us.iter().sum::<f64>()) / n;
+        .map(|(controller, mut decide_us, mut learn_us)| {
+            let n = decide_us.len().max(1) as f64;
+            let mean = (decide_us.iter().sum::<f64>() + learn_us.iter().sum::<f64>()) / n;
             ControllerCost {
-                controller: t.controller.name().to_string(),
-                decide_p50_us: quantile(&mut t.decide_us, 0.5),
-                decide_p99_us: quantile(&mut t.decide_us, 0.99),
-                learn_p50_us: quantile(&mut t.learn_us, 0.5),
+                controller: controller.name().to_string(),
+                decide_p50_us: quantile(&mut decide_us, 0.5),
+                decide_p99_us: quantile(&mut decide_us, 0.99),
+                learn_p50_us: quantile(&mut learn_us, 0.5),
                 year_s: mean * year_steps / 1e6,
             }
         })

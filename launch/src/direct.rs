@@ -37,7 +37,7 @@ struct Ask {
 }
 
 /// What the controller thread hands back: the controller, its decide and learning times, µs.
-type Finished = (Box<dyn Controller>, Vec<f64>, Vec<f64>);
+pub type Finished = (Box<dyn Controller>, Vec<f64>, Vec<f64>);
 
 /// The controller on its own thread: it answers an [`Ask`] at once, then runs its
 /// `after_decision` (learning) while the plant simulates; the next ask waits for it.
@@ -191,23 +191,53 @@ impl energyplus::Controller for DirectRun {
     }
 }
 
-/// Runs `swarm` in this process into `run_dir` (which must exist); writes the swarm's run
-/// files. Returns whether the run period completed (false: stopped by `interrupted`).
+/// What an in-process run hands back.
+pub struct Outcome {
+    /// Whether the run period completed (false: stopped by the interrupt flag).
+    pub completed: bool,
+    /// The controller after the run, with its decide and learning times per step, µs.
+    pub controller: Option<Finished>,
+}
+
+/// Runs `swarm` in this process into `run_dir` (which must exist) with the controller its
+/// file names; writes the swarm's run files, `controller.json` and the checkpoint included.
+/// Returns whether the run period completed (false: stopped by `interrupted`).
 pub fn run(
     swarm: &SwarmFile,
     run_dir: &Path,
     show_progress: bool,
     interrupted: Arc<AtomicBool>,
 ) -> Result<bool> {
+    let controller = match swarm.controller.kind.as_str() {
+        "none" => None,
+        _ => Some(crate::nodes::controller::controller_of(swarm)?),
+    };
+    let outcome = run_controller(swarm, run_dir, controller, show_progress, interrupted)?;
+    if let Some((controller, mut decide_us, mut learn_us)) = outcome.controller {
+        crate::nodes::controller::finish(
+            swarm,
+            run_dir,
+            controller.as_ref(),
+            &mut decide_us,
+            &mut learn_us,
+        )?;
+    }
+    Ok(outcome.completed)
+}
+
+/// [`run`] with a given controller (or none: the zone agents' fall-back schedule), which
+/// comes back in the [`Outcome`] instead of being saved.
+pub fn run_controller(
+    swarm: &SwarmFile,
+    run_dir: &Path,
+    controller: Option<Box<dyn Controller>>,
+    show_progress: bool,
+    interrupted: Arc<AtomicBool>,
+) -> Result<Outcome> {
     let run_id = swarm.run_id.clone().unwrap_or_else(|| swarm.name.clone());
     let engine = Engine::find_or_provision()?;
     let prepared = swarm.scenario.prepare(&engine)?;
-    let controller = match swarm.controller.kind.as_str() {
-        "none" => None,
-        _ => Some(ControllerThread::start(
-            crate::nodes::controller::controller_of(swarm)?,
-        )),
-    };
+    let controller = controller.map(ControllerThread::start);
     let agents = (0..swarm.zones.count)
         .map(|zone| {
             let mut agent = ZoneAgent::new(ZoneAgentConfig {
@@ -247,20 +277,18 @@ pub fn run(
         return Err(e);
     }
     node.sink.finish(run_dir, 0)?;
-    if let Some(thread) = node.controller.take() {
-        drop(thread.asks);
-        let (controller, mut decide_us, mut learn_us) = thread
-            .handle
-            .join()
-            .map_err(|_| anyhow!("the controller thread panicked"))?;
-        crate::nodes::controller::finish(
-            swarm,
-            run_dir,
-            controller.as_ref(),
-            &mut decide_us,
-            &mut learn_us,
-        )?;
-    }
+    let controller = match node.controller.take() {
+        Some(thread) => {
+            drop(thread.asks);
+            Some(
+                thread
+                    .handle
+                    .join()
+                    .map_err(|_| anyhow!("the controller thread panicked"))?,
+            )
+        }
+        None => None,
+    };
     let report = PlantReport {
         steps: summary.steps,
         zones: summary.zones.clone(),
@@ -272,5 +300,8 @@ pub fn run(
         seconds: started.elapsed().as_secs_f64(),
     };
     crate::output::write_json(&run_dir.join("plant.json"), &report)?;
-    Ok(!summary.stopped_early)
+    Ok(Outcome {
+        completed: !summary.stopped_early,
+        controller,
+    })
 }
