@@ -140,6 +140,27 @@ pub fn working_hours_ahead(time: &SimTime, hours_ahead: f64) -> bool {
     is_workday(&day) && (WORKING_FROM_H - 1e-9..WORKING_TO_H - 1e-9).contains(&hour)
 }
 
+/// Hours from the start of `time`'s step to the start of working hours: 0 inside them, the
+/// hours to the next work day's 08:00 otherwise (a later day's holiday is not known and taken
+/// as no holiday). NaN for a NaN hour.
+pub fn hours_until_working(time: &SimTime) -> f64 {
+    if !time.hour_of_day.is_finite() {
+        return f64::NAN;
+    }
+    for days in 0..8u32 {
+        let day = SimTime {
+            day_of_week: (time.day_of_week + 6 + days) % 7 + 1,
+            holiday: time.holiday && days == 0,
+            ..*time
+        };
+        let offset = 24.0 * f64::from(days) - time.hour_of_day;
+        if is_workday(&day) && offset + WORKING_TO_H > 1e-9 {
+            return (offset + WORKING_FROM_H).max(0.0);
+        }
+    }
+    f64::INFINITY // no work day in a week: a calendar without Mondays to Fridays
+}
+
 /// The building schedule's set points (°C, inside the safe band) for a step starting at
 /// `time`. A NaN hour of day falls on the setback band, as every comparison with it fails.
 pub fn schedule_setpoints(schedule: &BuildingSchedule, time: &SimTime) -> Setpoints {
@@ -280,5 +301,25 @@ mod tests {
             ..monday_10
         };
         assert_f(schedule_setpoints(&schedule, &sunday).cooling_c, 80.0);
+    }
+
+    #[test]
+    fn hours_until_working_counts_to_the_next_work_days_eight_oclock() {
+        let at = |day_of_week: u32, hour_of_day: f64, holiday: bool| SimTime {
+            day_of_week,
+            hour_of_day,
+            holiday,
+            ..Default::default()
+        };
+        let monday = MONDAY;
+        let friday = FRIDAY;
+        assert_eq!(hours_until_working(&at(monday, 6.5, false)), 1.5);
+        assert_eq!(hours_until_working(&at(monday, 8.0, false)), 0.0);
+        assert_eq!(hours_until_working(&at(monday, 16.9, false)), 0.0);
+        assert_eq!(hours_until_working(&at(monday, 17.0, false)), 15.0);
+        assert_eq!(hours_until_working(&at(friday, 17.0, false)), 63.0);
+        assert_eq!(hours_until_working(&at(1, 23.0, false)), 9.0); // Sunday night
+        assert_eq!(hours_until_working(&at(monday, 7.0, true)), 25.0); // a holiday Monday
+        assert!(hours_until_working(&at(monday, f64::NAN, false)).is_nan());
     }
 }

@@ -180,7 +180,10 @@ impl DqnController {
                 self.config.zones
             )));
         }
-        let state = State::from_observation(inputs.site, inputs.zones)?;
+        let mut state = State::from_observation(inputs.site, inputs.zones)?;
+        if self.learner.config().time_features {
+            state = state.with_time(inputs.site)?;
+        }
         let training = self.config.training;
         if training && let Some((previous, action)) = self.pending.take() {
             let terms = self.reward(&previous, action, inputs)?;
@@ -294,6 +297,8 @@ impl Controller for DqnController {
 mod tests {
     use super::*;
     use crate::band::f_to_c;
+    use crate::dqn::learner::QHead;
+    use crate::dqn::state::TIME_FEATURES;
     use vavswarm_proto::v1::{SiteObservation, ZoneState};
 
     fn zones_at(t_f: f64, decisions: &[ZoneDecision]) -> Vec<ZoneState> {
@@ -322,9 +327,8 @@ mod tests {
 
     /// A toy plant: every zone stays at 72 °F (in band), nobody is at work, and each zone
     /// ON costs a fifth of the reference step energy. OFF everywhere is then best, and the
-    /// controller must learn to prefer joint action 0.
-    #[test]
-    fn learns_to_switch_off_when_in_band_and_nobody_at_work() {
+    /// controller must learn to prefer joint action 0, whatever its head and state.
+    fn learns_to_switch_off_when_in_band_and_nobody_at_work(q_head: QHead, time_features: bool) {
         let config = DqnConfig {
             learner: LearnerConfig {
                 hidden: vec![64, 64],
@@ -333,6 +337,8 @@ mod tests {
                 epsilon_end: 0.05,
                 epsilon_decay_steps: 1000,
                 seed: 7,
+                q_head,
+                time_features,
                 ..LearnerConfig::default()
             },
             ..DqnConfig::default()
@@ -340,15 +346,22 @@ mod tests {
         let reference = config.reward.energy_reference_j;
         let mut c = DqnController::new(config).unwrap();
         c.start_episode(0);
+        // A Sunday, five-minute steps from midnight.
+        let site_at = |step: usize, energy_j: f64| SiteObservation {
+            outdoor_drybulb_c: f_to_c(50.0),
+            working_hours: false,
+            hvac_energy_j: energy_j,
+            zone_count: 6,
+            time: Some(vavswarm_proto::v1::SimTime {
+                day_of_week: 1,
+                hour_of_day: (step % 288) as f64 / 12.0,
+                ..Default::default()
+            }),
+            ..SiteObservation::default()
+        };
         let mut decisions = vec![ZoneDecision::Policy(ComfortPolicy::On); 6];
-        for _ in 0..2000 {
-            let site = SiteObservation {
-                outdoor_drybulb_c: f_to_c(50.0),
-                working_hours: false,
-                hvac_energy_j: 0.2 * reference * ons(&decisions) as f64,
-                zone_count: 6,
-                ..SiteObservation::default()
-            };
+        for step in 0..2000 {
+            let site = site_at(step, 0.2 * reference * ons(&decisions) as f64);
             let zones = zones_at(72.0, &decisions);
             decisions = c.decide(&StepInputs {
                 site: &site,
@@ -360,13 +373,10 @@ mod tests {
         assert_eq!(stats.transitions, 1999);
         assert_eq!(stats.bad_steps + stats.learn_errors, 0);
         assert!(c.learner().updates() > 1500);
+        let expected_inputs = 14 + if time_features { TIME_FEATURES } else { 0 };
+        assert_eq!(c.learner().online().sizes()[0], expected_inputs);
         let off = vec![ZoneDecision::Policy(ComfortPolicy::Off); 6];
-        let site = SiteObservation {
-            outdoor_drybulb_c: f_to_c(50.0),
-            ..SiteObservation::default()
-        };
-        let state = State::from_observation(&site, &zones_at(72.0, &off)).unwrap();
-        assert_eq!(c.learner().greedy(&state.values).unwrap(), 0);
+        let site = site_at(100, 0.0);
         // Frozen and greedy: every zone OFF, nothing stored.
         c.set_training(false);
         let zones = zones_at(72.0, &off);
@@ -376,6 +386,16 @@ mod tests {
         });
         assert_eq!(d, off);
         assert_eq!(c.stats().transitions, 1999);
+    }
+
+    #[test]
+    fn the_papers_dqn_learns_to_switch_off() {
+        learns_to_switch_off_when_in_band_and_nobody_at_work(QHead::Joint, false);
+    }
+
+    #[test]
+    fn ours_per_zone_with_time_features_learns_to_switch_off() {
+        learns_to_switch_off_when_in_band_and_nobody_at_work(QHead::PerZone, true);
     }
 
     #[test]

@@ -90,6 +90,8 @@ pub struct LearnerConfig {
     pub seed: u64,
     /// Joint (the paper's) or per-zone Q-values.
     pub q_head: QHead,
+    /// Append the time features to the state (ours; see [`state`]).
+    pub time_features: bool,
 }
 
 impl Default for LearnerConfig {
@@ -110,6 +112,7 @@ impl Default for LearnerConfig {
             target_update_every: DEFAULT_TARGET_UPDATE_EVERY,
             seed: 0,
             q_head: QHead::Joint,
+            time_features: false,
         }
     }
 }
@@ -200,7 +203,13 @@ impl Learner {
     /// A fresh learner for `zones` zones.
     pub fn new(config: LearnerConfig, zones: usize) -> Result<Self> {
         let actions = action::action_count(zones)?;
-        Self::build(config, zones, state::state_dim(zones), actions)
+        let dim = state::state_dim(zones)
+            + if config.time_features {
+                state::TIME_FEATURES
+            } else {
+                0
+            };
+        Self::build(config, zones, dim, actions)
     }
 
     /// A learner for a state of `state_dim` values and `actions` actions (a problem other

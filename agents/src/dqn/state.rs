@@ -8,11 +8,21 @@
 //! - W: working hours, 0/1;
 //! - T_i: zone i's temperature, range 60–90 °F;
 //! - V_i: zone i's comfort policy, 1 = ON, 0 = OFF (or not yet set).
+//!
+//! Optionally (ours, `time_features`), three more at the end, [`TIME_FEATURES`]: the hours to
+//! the next working hours' start over 72 (0 inside them, capped at 1; 63 h is Friday 17:00
+//! to Monday 08:00), and the hour of day as sin and cos. The paper's state cannot tell 07:55
+//! from 02:00, so no policy on it can learn to pre-heat before 08:00.
 
 use vavswarm_proto::v1::{ComfortPolicy, SiteObservation, ZoneState};
 
 use super::{DqnError, Result};
-use crate::band::c_to_f;
+use crate::band::{c_to_f, hours_until_working};
+
+/// Values the optional time features add to the state.
+pub const TIME_FEATURES: usize = 3;
+/// Hours to working hours that map to 1 (longer waits are capped there).
+pub const UNTIL_WORKING_SCALE_H: f64 = 72.0;
 
 /// Lower end of the outdoor dry-bulb range, °F.
 pub const OUTDOOR_LOW_F: f64 = 25.0;
@@ -38,6 +48,7 @@ pub fn normalise(x: f64, low: f64, high: f64) -> f64 {
 pub struct State {
     /// The values, laid out as the module says.
     pub values: Vec<f32>,
+    zones: usize,
 }
 
 impl State {
@@ -71,18 +82,45 @@ impl State {
                 .iter()
                 .map(|z| if policy_on(z) { 1.0f32 } else { 0.0 }),
         );
-        Ok(State { values })
+        Ok(State {
+            values,
+            zones: zones.len(),
+        })
+    }
+
+    /// The state with the [`TIME_FEATURES`] of `site`'s step appended.
+    pub fn with_time(mut self, site: &SiteObservation) -> Result<State> {
+        let time = site
+            .time
+            .ok_or_else(|| DqnError::Input("the site observation has no time".into()))?;
+        let until = hours_until_working(&time);
+        if !until.is_finite() {
+            return Err(DqnError::Input(format!(
+                "no working hours ahead of hour {} (day of week {})",
+                time.hour_of_day, time.day_of_week
+            )));
+        }
+        let angle = std::f64::consts::TAU * time.hour_of_day / 24.0;
+        self.values.extend([
+            (until / UNTIL_WORKING_SCALE_H).min(1.0) as f32,
+            angle.sin() as f32,
+            angle.cos() as f32,
+        ]);
+        Ok(self)
     }
 
     /// Number of zones the state describes.
     pub fn zones(&self) -> usize {
-        self.values.len().saturating_sub(2) / 2
+        self.zones
     }
 
     /// The comfort policies it carries (true = ON).
     pub fn policies(&self) -> Vec<bool> {
-        let n = self.zones();
-        self.values[2 + n..].iter().map(|v| *v > 0.5).collect()
+        let n = self.zones;
+        self.values[2 + n..2 + 2 * n]
+            .iter()
+            .map(|v| *v > 0.5)
+            .collect()
     }
 }
 
@@ -150,5 +188,40 @@ mod tests {
         bad.temperature_c = f64::NAN;
         assert!(State::from_observation(&site, &[bad]).is_err());
         assert!(State::from_observation(&site, &[]).is_err());
+    }
+
+    #[test]
+    fn time_features_tell_how_long_until_work() {
+        use vavswarm_proto::v1::SimTime;
+        let zones: Vec<ZoneState> = (0..6).map(|i| zone(i, 70.0, ComfortPolicy::On)).collect();
+        let site = |day_of_week: u32, hour_of_day: f64| SiteObservation {
+            time: Some(SimTime {
+                day_of_week,
+                hour_of_day,
+                ..Default::default()
+            }),
+            ..SiteObservation::default()
+        };
+        let features = |day: u32, hour: f64| {
+            let s = State::from_observation(&site(day, hour), &zones)
+                .unwrap()
+                .with_time(&site(day, hour))
+                .unwrap();
+            assert_eq!(s.values.len(), state_dim(6) + TIME_FEATURES);
+            assert_eq!(
+                s.policies(),
+                vec![true; 6],
+                "the policies stay where they were"
+            );
+            s.values[14..].to_vec()
+        };
+        // Monday (2) 06:00: 2 h to work, sin/cos of a quarter day.
+        let f = features(2, 6.0);
+        assert!((f[0] - 2.0 / 72.0).abs() < 1e-6 && (f[1] - 1.0).abs() < 1e-6 && f[2].abs() < 1e-6);
+        assert_eq!(features(2, 9.0)[0], 0.0);
+        assert!((features(6, 17.0)[0] - 63.0 / 72.0).abs() < 1e-6); // Friday evening
+        let no_time = SiteObservation::default();
+        let s = State::from_observation(&no_time, &zones).unwrap();
+        assert!(s.with_time(&no_time).is_err());
     }
 }
