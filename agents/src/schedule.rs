@@ -14,7 +14,7 @@ pub struct BandF {
 /// The building schedule: an occupied band on work days between two hours, a setback band
 /// otherwise.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct BuildingSchedule {
     /// First hour of the occupied band on work days (inclusive).
     pub occupied_from_h: f64,
@@ -42,6 +42,32 @@ impl Default for BuildingSchedule {
 }
 
 impl BuildingSchedule {
+    /// Checks the hours (0–24, from before to) and the bands (finite, heating ≤ cooling);
+    /// the zone agents clamp any band into the safe band 60–90 °F.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(0.0..=24.0).contains(&self.occupied_from_h)
+            || !(0.0..=24.0).contains(&self.occupied_to_h)
+            || self.occupied_from_h >= self.occupied_to_h
+        {
+            return Err(format!(
+                "occupied_from_h {} and occupied_to_h {} must be hours 0-24, from before to",
+                self.occupied_from_h, self.occupied_to_h
+            ));
+        }
+        for (name, band) in [("occupied", self.occupied), ("setback", self.setback)] {
+            if !(band.heating_f.is_finite()
+                && band.cooling_f.is_finite()
+                && band.heating_f <= band.cooling_f)
+            {
+                return Err(format!(
+                    "{name}: heating_f {} must be finite and at most cooling_f {}",
+                    band.heating_f, band.cooling_f
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// The band for a step starting at `hour_of_day` (fractional) of a day that is or is not a
     /// work day (Monday–Friday, not a holiday: take that from the simulator's calendar).
     pub fn band(&self, workday: bool, hour_of_day: f64) -> BandF {
@@ -88,5 +114,24 @@ mod tests {
                 cooling_f: 80.0
             }
         );
+    }
+
+    #[test]
+    fn validation_names_the_bad_field() {
+        assert!(BuildingSchedule::default().validate().is_ok());
+        let late = BuildingSchedule {
+            occupied_from_h: 19.0,
+            occupied_to_h: 3.0,
+            ..Default::default()
+        };
+        assert!(late.validate().unwrap_err().contains("occupied_from_h"));
+        let inverted = BuildingSchedule {
+            setback: BandF {
+                heating_f: 80.0,
+                cooling_f: 65.0,
+            },
+            ..Default::default()
+        };
+        assert!(inverted.validate().unwrap_err().starts_with("setback"));
     }
 }

@@ -19,7 +19,6 @@ use std::time::Instant;
 use anyhow::{Result, anyhow};
 use indicatif::ProgressBar;
 use vavswarm_agents::controller::{Controller, StepInputs, ZoneDecision, commands};
-use vavswarm_agents::schedule::BuildingSchedule;
 use vavswarm_agents::zone::{ZoneAgent, ZoneAgentConfig};
 use vavswarm_plant::energyplus::{self, Decision, Engine, Observation, Setpoints, ZoneInfo};
 use vavswarm_proto::v1::{SiteObservation, StepRecord, ZoneState};
@@ -244,7 +243,7 @@ pub fn run_controller(
                 run_id: run_id.clone(),
                 zone,
                 fallback_after_steps: swarm.timeouts.fallback_after_steps,
-                schedule: BuildingSchedule::default(),
+                schedule: swarm.controller.schedule.unwrap_or_default(),
             });
             agent.start_episode(EPISODE);
             agent

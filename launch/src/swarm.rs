@@ -9,6 +9,7 @@ use vavswarm_agents::dqn::DqnConfig;
 use vavswarm_agents::maddpg::MaddpgConfig;
 use vavswarm_agents::mpc::MpcConfig;
 use vavswarm_agents::pid::PidConfig;
+use vavswarm_agents::schedule::BuildingSchedule;
 use vavswarm_plant::scenario::Scenario;
 
 /// A whole swarm: the scenario, the bus, the nodes and their timeouts.
@@ -224,6 +225,9 @@ pub struct ControllerNode {
     /// controllers; default `<run folder>/checkpoint`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub save_to: Option<PathBuf>,
+    /// The schedule's hours and bands (`kind = "schedule"`; default: the case building's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub schedule: Option<BuildingSchedule>,
     /// The DQN's parameters (`kind = "dqn"`; every field has the paper's default).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dqn: Option<DqnConfig>,
@@ -266,6 +270,7 @@ impl Default for ControllerNode {
             restart: Restart::default(),
             checkpoint: None,
             save_to: None,
+            schedule: None,
             dqn: None,
             pid: None,
             mpc: None,
@@ -363,6 +368,11 @@ impl SwarmFile {
                 ))
             }
         };
+        if let Some(schedule) = &c.schedule {
+            schedule
+                .validate()
+                .map_err(|e| anyhow::anyhow!("controller.schedule: {e}"))?;
+        }
         if let Some(dqn) = &c.dqn {
             zones_match("dqn", dqn.zones)?;
             dqn.reward
@@ -482,5 +492,13 @@ mod tests {
         bad("run_id = \"a/b\"\n", "run_id");
         bad("[zones.restart]\npolicy = \"sometimes\"\n", "sometimes");
         bad("[scenario]\nsteps_per_hour = 7\n", "steps_per_hour");
+        bad(
+            "[controller.schedule]\noccupied_from_h = 18.0\noccupied_to_h = 8.0\n",
+            "controller.schedule: occupied_from_h",
+        );
+        bad(
+            "[controller.schedule]\nsetback = { heating_f = 80.0, cooling_f = 60.0 }\n",
+            "controller.schedule: setback",
+        );
     }
 }

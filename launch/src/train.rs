@@ -233,7 +233,11 @@ pub(crate) fn baseline(swarm: &SwarmFile, dir: &Path, run: &RunOptions) -> Resul
         let mut base = swarm.clone();
         base.name = format!("{}-baseline", swarm.name);
         base.run_id = None;
-        base.controller = crate::swarm::ControllerNode::default();
+        // The building's schedule: the file's [controller.schedule] if it gives one.
+        base.controller = crate::swarm::ControllerNode {
+            schedule: swarm.controller.schedule,
+            ..Default::default()
+        };
         launch(&base, dir, run)?;
     }
     RunFigures::read(dir, None, 0.0)

@@ -32,7 +32,7 @@ pub(crate) fn controller_of(swarm: &SwarmFile) -> Result<Box<dyn Controller>> {
     let loading =
         |what: &str, dir: &Path| format!("cannot load the {what} checkpoint in {}", dir.display());
     Ok(match node.kind.as_str() {
-        "schedule" => Box::new(ScheduleController::default()),
+        "schedule" => Box::new(ScheduleController::new(node.schedule.unwrap_or_default())),
         "pid" => Box::new(
             PidController::new(node.pid.clone().unwrap_or_default()).map_err(|e| anyhow!(e))?,
         ),

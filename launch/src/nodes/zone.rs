@@ -7,7 +7,6 @@ use std::sync::mpsc::RecvTimeoutError;
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
-use vavswarm_agents::schedule::BuildingSchedule;
 use vavswarm_agents::zone::{ZoneAgent, ZoneAgentConfig};
 use vavswarm_proto::Topic;
 use vavswarm_proto::v1::episode_control::Kind;
@@ -36,7 +35,7 @@ pub fn run(swarm: &SwarmFile, zone: u32, endpoint: &str) -> Result<()> {
         run_id,
         zone,
         fallback_after_steps: swarm.timeouts.fallback_after_steps,
-        schedule: BuildingSchedule::default(),
+        schedule: swarm.controller.schedule.unwrap_or_default(),
     });
     let controller_expected = swarm.controller.kind != "none";
     let mut controller_alive = false;
