@@ -8,7 +8,8 @@
 //! For a layer z = h·Wᵀ + b with upstream gradient dz (batch × out):
 //! dW = dzᵀ·h, db = Σ_rows dz, dh = dz·W, and through the ReLU dz_prev = dh ⊙ [h > 0].
 //! The loss is the paper's MSE, L = mean_r (Q(s_r, a_r) − y_r)², so dL/dQ(s_r, a_r) =
-//! 2·(Q(s_r, a_r) − y_r)/batch. A test checks every gradient against candle's autograd.
+//! 2·(Q(s_r, a_r) − y_r)/batch; or the Huber loss of DQN's original paper (Mnih et al. 2015,
+//! "error clipping"), quadratic within δ and linear beyond, so dL/dQ = clamp(d, −δ, δ)/batch. A test checks every gradient against candle's autograd.
 
 use candle_core::{Device, Tensor};
 
@@ -73,7 +74,33 @@ pub fn forward(net: &QNetwork, states: &[f32], batch: usize) -> Result<Activatio
     Ok(Activations { batch, layers })
 }
 
-/// The MSE TD loss of Q(s_r, a_r) against `targets` and its gradient for every variable of
+/// The TD loss of a batch.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum TdLoss {
+    /// The paper's squared error.
+    #[default]
+    Mse,
+    /// Huber: ½d² for |d| ≤ delta, delta·(|d| − ½delta) beyond; large TD errors (a zone far
+    /// out of the band on a Monday morning) then pull no harder than `delta`.
+    Huber {
+        /// Where the loss turns linear, in reward units.
+        delta: f32,
+    },
+}
+
+impl TdLoss {
+    /// The loss of one TD error `d` and its derivative.
+    fn of(self, d: f32) -> (f32, f32) {
+        match self {
+            TdLoss::Mse => (d * d, 2.0 * d),
+            TdLoss::Huber { delta } if d.abs() <= delta => (0.5 * d * d, d),
+            TdLoss::Huber { delta } => (delta * (d.abs() - 0.5 * delta), delta * d.signum()),
+        }
+    }
+}
+
+/// The TD loss of Q(s_r, a_r) against `targets` and its gradient for every variable of
 /// `net`, in [`QNetwork::vars`] order (weight, bias, weight, bias, …), each flattened
 /// row-major. Q(s_r, a_r) is the sum of the network outputs `outputs[r·k..(r+1)·k]` of row
 /// r, k = outputs per target: one (the joint action) or one per zone (a per-zone head).
@@ -82,6 +109,7 @@ pub fn td_loss_gradients(
     states: &[f32],
     outputs: &[u32],
     targets: &[f32],
+    td_loss: TdLoss,
 ) -> Result<(f32, Vec<Vec<f32>>)> {
     let batch = targets.len();
     if batch == 0 || outputs.is_empty() || !outputs.len().is_multiple_of(batch) {
@@ -110,9 +138,9 @@ pub fn td_loss_gradients(
     let dq: Vec<f32> = (0..batch)
         .map(|r| {
             let q_sa: f32 = picked(r).iter().map(|&j| q[r * n_out + j as usize]).sum();
-            let diff = q_sa - targets[r];
-            loss += diff * diff;
-            2.0 * diff / batch as f32
+            let (l, dl) = td_loss.of(q_sa - targets[r]);
+            loss += l;
+            dl / batch as f32
         })
         .collect();
     loss /= batch as f32;
@@ -195,6 +223,7 @@ mod tests {
         states: &[f32],
         outputs: &[u32],
         targets: &[f32],
+        td_loss: TdLoss,
     ) -> (f32, Vec<Vec<f32>>) {
         let b = targets.len();
         let (k, n_out) = (outputs.len() / b, *net.sizes().last().unwrap());
@@ -207,7 +236,18 @@ mod tests {
         let m = Tensor::from_slice(&mask, (b, n_out), dev).unwrap();
         let y = Tensor::from_slice(targets, b, dev).unwrap();
         let q_sa = (net.forward(&x).unwrap() * m).unwrap().sum(1).unwrap();
-        let loss = candle_nn::loss::mse(&q_sa, &y).unwrap();
+        let loss = match td_loss {
+            TdLoss::Mse => candle_nn::loss::mse(&q_sa, &y).unwrap(),
+            TdLoss::Huber { delta } => {
+                let d = (q_sa - y).unwrap().abs().unwrap();
+                let quadratic = d.clamp(0.0f32, delta).unwrap();
+                let linear = (d - &quadratic).unwrap();
+                let l = ((quadratic.sqr().unwrap() * 0.5).unwrap()
+                    + (linear * f64::from(delta)).unwrap())
+                .unwrap();
+                l.mean_all().unwrap()
+            }
+        };
         let grads = loss.backward().unwrap();
         let per_var = net
             .vars()
@@ -218,6 +258,10 @@ mod tests {
     }
 
     fn case(sizes: &[usize], batch: usize, per_row: usize, seed: u64) {
+        case_with(sizes, batch, per_row, seed, TdLoss::Mse);
+    }
+
+    fn case_with(sizes: &[usize], batch: usize, per_row: usize, seed: u64, td_loss: TdLoss) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let net = QNetwork::new(sizes, &mut rng).unwrap();
         let states: Vec<f32> = (0..batch * sizes[0])
@@ -228,8 +272,8 @@ mod tests {
             .map(|_| rng.random_range(0..n_out))
             .collect();
         let targets: Vec<f32> = (0..batch).map(|_| rng.random_range(-5.0..5.0)).collect();
-        let (loss, grads) = td_loss_gradients(&net, &states, &outputs, &targets).unwrap();
-        let (ref_loss, ref_grads) = autograd(&net, &states, &outputs, &targets);
+        let (loss, grads) = td_loss_gradients(&net, &states, &outputs, &targets, td_loss).unwrap();
+        let (ref_loss, ref_grads) = autograd(&net, &states, &outputs, &targets, td_loss);
         assert!(
             (loss - ref_loss).abs() <= 1e-5 * ref_loss.abs().max(1.0),
             "{loss} vs {ref_loss}"
@@ -262,14 +306,18 @@ mod tests {
         case(&[5, 7, 3], 9, 1, 3); // one hidden layer, repeated actions likely
         case(&[4, 6, 5, 8, 2], 3, 2, 4); // three hidden layers, an output picked twice
         case(&[3, 4], 5, 1, 5); // no hidden layer
+        // Huber with targets of ±5 around outputs near 0: both of its pieces are used.
+        case_with(&[14, 128, 128, 12], 64, 6, 6, TdLoss::Huber { delta: 1.0 });
+        case_with(&[5, 7, 3], 9, 1, 7, TdLoss::Huber { delta: 2.5 });
     }
 
     #[test]
     fn bad_inputs_are_errors() {
         let net = QNetwork::new(&[3, 4, 2], &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
-        assert!(td_loss_gradients(&net, &[0.0; 3], &[2], &[0.0]).is_err()); // output 2 of 2
-        assert!(td_loss_gradients(&net, &[0.0; 3], &[0], &[]).is_err());
-        assert!(td_loss_gradients(&net, &[0.0; 6], &[0, 1, 0], &[0.0, 0.0]).is_err()); // 3 for 2
-        assert!(td_loss_gradients(&net, &[0.0; 2], &[0], &[0.0]).is_err());
+        let g = |s: &[f32], o: &[u32], t: &[f32]| td_loss_gradients(&net, s, o, t, TdLoss::Mse);
+        assert!(g(&[0.0; 3], &[2], &[0.0]).is_err()); // output 2 of 2
+        assert!(g(&[0.0; 3], &[0], &[]).is_err());
+        assert!(g(&[0.0; 6], &[0, 1, 0], &[0.0, 0.0]).is_err()); // 3 for 2
+        assert!(g(&[0.0; 2], &[0], &[0.0]).is_err());
     }
 }

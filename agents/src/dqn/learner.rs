@@ -92,6 +92,8 @@ pub struct LearnerConfig {
     pub q_head: QHead,
     /// Append the time features to the state (ours; see [`state`]).
     pub time_features: bool,
+    /// The TD loss: the paper's MSE or Huber.
+    pub td_loss: gradient::TdLoss,
 }
 
 impl Default for LearnerConfig {
@@ -113,6 +115,7 @@ impl Default for LearnerConfig {
             seed: 0,
             q_head: QHead::Joint,
             time_features: false,
+            td_loss: gradient::TdLoss::Mse,
         }
     }
 }
@@ -139,6 +142,11 @@ impl LearnerConfig {
         }
         if !(unit.contains(&self.beta1) && unit.contains(&self.beta2) && self.adam_eps > 0.0) {
             return bad("Adam betas must be in [0, 1] and its eps > 0");
+        }
+        if let gradient::TdLoss::Huber { delta } = self.td_loss
+            && !(delta.is_finite() && delta > 0.0)
+        {
+            return bad("td_loss.delta must be > 0");
         }
         Ok(())
     }
@@ -435,6 +443,7 @@ impl Learner {
             &batch.states,
             &self.outputs_of(&batch.actions),
             &targets,
+            self.config.td_loss,
         )?;
         self.adam.step_flat(&grads, &self.config)?;
 
