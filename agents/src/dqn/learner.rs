@@ -94,6 +94,10 @@ pub struct LearnerConfig {
     pub time_features: bool,
     /// The TD loss: the paper's MSE or Huber.
     pub td_loss: gradient::TdLoss,
+    /// Double DQN (van Hasselt et al. 2016): the online network picks the next action, the
+    /// target network values it, instead of the target network's max over its own noisy
+    /// estimates, which overrates rarely tried actions.
+    pub double: bool,
 }
 
 impl Default for LearnerConfig {
@@ -116,6 +120,7 @@ impl Default for LearnerConfig {
             q_head: QHead::Joint,
             time_features: false,
             td_loss: gradient::TdLoss::Mse,
+            double: false,
         }
     }
 }
@@ -342,13 +347,29 @@ impl Learner {
         })
     }
 
-    /// max_a' Q(s', a') of one row of network outputs.
-    fn max_q(&self, out: &[f32]) -> f32 {
-        let max = |q: &[f32]| q.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x));
-        match self.config.q_head {
-            QHead::Joint => max(out),
-            QHead::PerZone => out.chunks(2).map(max).sum(),
-        }
+    /// The value of the next state from one row of target-network outputs: its max over
+    /// the actions, or (double DQN) its value of the action `chooser`'s row (the online
+    /// network's outputs) ranks best.
+    fn next_value(&self, target: &[f32], chooser: Option<&[f32]>) -> f32 {
+        let best = |q: &[f32]| {
+            q.iter()
+                .enumerate()
+                .fold(
+                    (0, f32::NEG_INFINITY),
+                    |b, (i, &x)| if x > b.1 { (i, x) } else { b },
+                )
+                .0
+        };
+        let width = match self.config.q_head {
+            QHead::Joint => target.len(),
+            QHead::PerZone => 2,
+        };
+        let chooser = chooser.unwrap_or(target);
+        target
+            .chunks(width)
+            .zip(chooser.chunks(width))
+            .map(|(t, c)| t[best(c)])
+            .sum()
     }
 
     /// The network outputs whose sum is Q(s, a), for each action of a batch, flattened.
@@ -426,11 +447,22 @@ impl Learner {
     pub fn train_on(&mut self, batch: &Batch) -> Result<f32> {
         let b = batch.size;
         let q_next = gradient::forward(&self.target, &batch.next_states, b)?;
-        let width = q_next.q_values().len() / b.max(1);
+        let chooser = if self.config.double {
+            Some(gradient::forward(&self.online, &batch.next_states, b)?)
+        } else {
+            None
+        };
+        let width = (q_next.q_values().len() / b.max(1)).max(1);
         let max_next: Vec<f32> = q_next
             .q_values()
-            .chunks(width.max(1))
-            .map(|row| self.max_q(row))
+            .chunks(width)
+            .enumerate()
+            .map(|(r, row)| {
+                let online = chooser
+                    .as_ref()
+                    .map(|c| &c.q_values()[r * width..(r + 1) * width]);
+                self.next_value(row, online)
+            })
             .collect();
         let targets = td_targets(
             &batch.rewards,
@@ -747,5 +779,24 @@ mod tests {
             ..LearnerConfig::default()
         };
         assert!(Learner::with_sizes(per_zone, 4, 4).is_err());
+    }
+
+    #[test]
+    fn next_values_with_and_without_double_dqn() {
+        let joint = Learner::with_sizes(small(0), 3, 3).unwrap();
+        let target = [1.0, 5.0, 3.0];
+        assert_eq!(joint.next_value(&target, None), 5.0); // the target's own max
+        assert_eq!(joint.next_value(&target, Some(&[9.0, 0.0, 0.0])), 1.0); // online's pick
+        let per_zone = LearnerConfig {
+            q_head: QHead::PerZone,
+            ..small(0)
+        };
+        let two_zones = Learner::new(per_zone, 2).unwrap();
+        let target = [1.0, 5.0, 2.0, 0.0]; // (OFF, ON) of zone 0, then of zone 1
+        assert_eq!(two_zones.next_value(&target, None), 7.0);
+        assert_eq!(
+            two_zones.next_value(&target, Some(&[1.0, 0.0, 0.0, 1.0])),
+            1.0
+        );
     }
 }
