@@ -465,6 +465,20 @@ mod tests {
     use super::*;
 
     #[test]
+    fn every_shipped_swarm_file_is_valid() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("swarms");
+        let mut files = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                SwarmFile::load(&path).unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
+                files += 1;
+            }
+        }
+        assert!(files >= 3, "{files} swarm files in {}", dir.display());
+    }
+
+    #[test]
     fn an_empty_file_is_the_baseline_swarm() {
         let swarm: SwarmFile = toml::from_str("").unwrap();
         swarm.validate().unwrap();
