@@ -41,6 +41,8 @@ pub type Finished = (Box<dyn Controller>, Vec<f64>, Vec<f64>);
 /// The controller on its own thread: it answers an [`Ask`] at once, then runs its
 /// `after_decision` (learning) while the plant simulates; the next ask waits for it.
 struct ControllerThread {
+    /// The controller's name, which its commands carry.
+    name: String,
     asks: Sender<Ask>,
     answers: Receiver<Vec<ZoneDecision>>,
     handle: JoinHandle<Finished>,
@@ -48,6 +50,7 @@ struct ControllerThread {
 
 impl ControllerThread {
     fn start(mut controller: Box<dyn Controller>) -> Self {
+        let name = controller.name().to_string();
         let (asks, ask_rx) = channel::<Ask>();
         let (answer_tx, answers) = channel();
         let handle = std::thread::spawn(move || {
@@ -70,6 +73,7 @@ impl ControllerThread {
             (controller, decide_us, learn_us)
         });
         ControllerThread {
+            name,
             asks,
             answers,
             handle,
@@ -132,7 +136,7 @@ impl DirectRun {
                 .answers
                 .recv()
                 .map_err(|_| anyhow!("the controller thread ended early"))?;
-            for command in commands(&self.run_id, &head, &decisions, "in-process") {
+            for command in commands(&self.run_id, &head, &decisions, &controller.name) {
                 if let Some(agent) = self.agents.get_mut(command.zone as usize) {
                     agent.on_command(&command);
                 }
