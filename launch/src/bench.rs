@@ -110,6 +110,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
 }
 
+/// Control steps in a 365-day year at 5-minute steps, for extrapolating to an epoch.
+const YEAR_STEPS: f64 = 365.0 * 24.0 * 12.0;
+
 /// The default scenario from 1 January to `end`.
 fn until(end: MonthDay) -> Scenario {
     Scenario {
@@ -430,7 +433,6 @@ fn dqn(end: MonthDay, steps: u32, out: &std::path::Path, json: bool) -> Result<(
     let dqn_swarm_s = timed_launch(&scenario, dqn_controller, &out.join("dqn"))?;
     let controller: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("dqn/controller.json"))?)?;
-    let year_steps = 365.0 * 24.0 * 12.0;
     let report = DqnBench {
         gradient_step_goal_ms: 0.5,
         gradient_step_ratio_to_plain: learner.gradient_step_ms / learner.plain_candle_step_ms,
@@ -442,7 +444,7 @@ fn dqn(end: MonthDay, steps: u32, out: &std::path::Path, json: bool) -> Result<(
         dqn_swarm_s,
         ratio_to_schedule_swarm: dqn_swarm_s / schedule_swarm_s,
         ratio_to_plant_alone: dqn_swarm_s / plant_alone_s,
-        year_epoch_s_extrapolated: dqn_swarm_s * year_steps / steps.max(1) as f64,
+        year_epoch_s_extrapolated: dqn_swarm_s * YEAR_STEPS / steps.max(1) as f64,
         year_epoch_goal_s: 45.0,
         controller: serde_json::json!({
             "decide_us": controller["decide_us"],
@@ -552,7 +554,6 @@ fn controllers(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
         v.sort_by(f64::total_cmp);
         crate::output::percentile(v, q).unwrap_or(f64::NAN)
     };
-    let year_steps = 365.0 * 24.0 * 12.0;
     let costs: Vec<ControllerCost> = runs
         .into_iter()
         .map(|(controller, mut decide_us, mut learn_us)| {
@@ -563,7 +564,7 @@ fn controllers(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
                 decide_p50_us: quantile(&mut decide_us, 0.5),
                 decide_p99_us: quantile(&mut decide_us, 0.99),
                 learn_p50_us: quantile(&mut learn_us, 0.5),
-                year_s: mean * year_steps / 1e6,
+                year_s: mean * YEAR_STEPS / 1e6,
             }
         })
         .collect();

@@ -19,12 +19,12 @@ use std::time::Instant;
 use anyhow::{Result, anyhow};
 use indicatif::ProgressBar;
 use vavswarm_agents::controller::{Controller, StepInputs, ZoneDecision, commands};
-use vavswarm_agents::zone::{ZoneAgent, ZoneAgentConfig};
+use vavswarm_agents::zone::ZoneAgent;
 use vavswarm_plant::energyplus::{self, Decision, Engine, Observation, Setpoints, ZoneInfo};
 use vavswarm_proto::v1::{SiteObservation, StepRecord, ZoneState};
 
 use crate::nodes::plant::{
-    EPISODE, PlantReport, fill_energy, setpoints_of, step_messages, step_record,
+    EPISODE, PlantReport, fill_energy, last_step_energy, setpoints_of, step_messages, step_record,
 };
 use crate::nodes::recorder::RecordSink;
 use crate::swarm::SwarmFile;
@@ -88,6 +88,8 @@ struct DirectRun {
     controller: Option<ControllerThread>,
     sink: RecordSink,
     applied: Vec<Option<Setpoints>>,
+    /// The zones' dropped-message counts: none, with no bus to drop them.
+    no_drops: Vec<u64>,
     pending: Option<StepRecord>,
     published_energy_j: f64,
     progress: ProgressBar,
@@ -150,13 +152,12 @@ impl DirectRun {
         for (slot, a) in self.applied.iter_mut().zip(&actuations) {
             *slot = a.as_ref().map(setpoints_of);
         }
-        let no_drops = vec![0; actuations.len()];
         self.pending = Some(step_record(
             &site,
             obs,
             &actuations,
             &self.applied,
-            &no_drops,
+            &self.no_drops,
         ));
         if let Some(t) = site.time {
             self.progress
@@ -177,6 +178,7 @@ impl energyplus::Controller for DirectRun {
             ));
         }
         self.applied = vec![None; zones.len()];
+        self.no_drops = vec![0; zones.len()];
     }
 
     fn decide(&mut self, obs: &Observation) -> Decision {
@@ -243,12 +245,7 @@ pub fn run_controller(
     let controller = controller.map(ControllerThread::start);
     let agents = (0..swarm.zones.count)
         .map(|zone| {
-            let mut agent = ZoneAgent::new(ZoneAgentConfig {
-                run_id: run_id.clone(),
-                zone,
-                fallback_after_steps: swarm.timeouts.fallback_after_steps,
-                schedule: swarm.controller.schedule.unwrap_or_default(),
-            });
+            let mut agent = crate::nodes::zone::agent_of(swarm, &run_id, zone);
             agent.start_episode(EPISODE);
             agent
         })
@@ -260,6 +257,7 @@ pub fn run_controller(
         controller,
         sink: RecordSink::new(swarm, &run_id, run_dir)?,
         applied: Vec::new(),
+        no_drops: Vec::new(),
         pending: None,
         published_energy_j: 0.0,
         progress: crate::baseline::day_progress(days, &run_id, show_progress),
@@ -271,11 +269,7 @@ pub fn run_controller(
     let (summary, mut node) =
         energyplus::run(&engine, prepared.run_spec(run_dir.join("energyplus")), node)?;
     node.progress.finish_and_clear();
-    // The last step's energy is only known now: the run total minus what was recorded.
-    node.sink_pending(&energyplus::StepEnergy {
-        hvac_j: summary.energy.hvac_j - node.published_energy_j,
-        ..Default::default()
-    });
+    node.sink_pending(&last_step_energy(&summary, node.published_energy_j));
     if let Some(e) = node.error.take() {
         return Err(e);
     }

@@ -170,6 +170,23 @@ pub fn td_target(
     Ok((rewards + bootstrap)?) //                            r + γ·max_a' Q_target(s', a')
 }
 
+/// The index of the first largest value (0 for an empty slice).
+fn argmax(values: &[f32]) -> usize {
+    values
+        .iter()
+        .enumerate()
+        .fold((0, f32::NEG_INFINITY), |best, (i, &v)| {
+            if v > best.1 { (i, v) } else { best }
+        })
+        .0
+}
+
+/// The per-zone head's output for zone `zone` under joint action `action`: the zone's
+/// (OFF, ON) pair, picked by its bit.
+fn per_zone_output(action: usize, zone: usize) -> usize {
+    2 * zone + ((action >> zone) & 1)
+}
+
 /// [`td_target`] on plain slices, from max_a' Q_target(s', a') of each next state.
 pub fn td_targets(
     rewards: &[f32],
@@ -342,7 +359,7 @@ impl Learner {
         Ok(match self.config.q_head {
             QHead::Joint => out,
             QHead::PerZone => (0..self.actions)
-                .map(|a| (0..self.zones).map(|i| out[2 * i + ((a >> i) & 1)]).sum())
+                .map(|a| (0..self.zones).map(|i| out[per_zone_output(a, i)]).sum())
                 .collect(),
         })
     }
@@ -351,15 +368,6 @@ impl Learner {
     /// the actions, or (double DQN) its value of the action `chooser`'s row (the online
     /// network's outputs) ranks best.
     fn next_value(&self, target: &[f32], chooser: Option<&[f32]>) -> f32 {
-        let best = |q: &[f32]| {
-            q.iter()
-                .enumerate()
-                .fold(
-                    (0, f32::NEG_INFINITY),
-                    |b, (i, &x)| if x > b.1 { (i, x) } else { b },
-                )
-                .0
-        };
         let width = match self.config.q_head {
             QHead::Joint => target.len(),
             QHead::PerZone => 2,
@@ -368,7 +376,7 @@ impl Learner {
         target
             .chunks(width)
             .zip(chooser.chunks(width))
-            .map(|(t, c)| t[best(c)])
+            .map(|(t, c)| t[argmax(c)])
             .sum()
     }
 
@@ -378,7 +386,7 @@ impl Learner {
             QHead::Joint => actions.to_vec(),
             QHead::PerZone => actions
                 .iter()
-                .flat_map(|&a| (0..self.zones as u32).map(move |i| 2 * i + ((a >> i) & 1)))
+                .flat_map(|&a| (0..self.zones).map(move |i| per_zone_output(a as usize, i) as u32))
                 .collect(),
         }
     }
@@ -389,12 +397,7 @@ impl Learner {
         if q.iter().any(|v| !v.is_finite()) {
             return Err(DqnError::Input("network gave a non-finite Q-value".into()));
         }
-        Ok(q.iter()
-            .enumerate()
-            .fold((0, f32::NEG_INFINITY), |best, (i, v)| {
-                if *v > best.1 { (i, *v) } else { best }
-            })
-            .0)
+        Ok(argmax(&q))
     }
 
     /// An action for `state`: ε-greedy when `explore`, greedy otherwise. Never waits for

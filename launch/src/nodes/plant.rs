@@ -192,6 +192,18 @@ pub fn fill_energy(record: &mut StepRecord, energy: &vavswarm_plant::energyplus:
     record.fan_energy_j = energy.fans_j;
 }
 
+/// The last step's energy, only known when the run has ended: its HVAC total minus what
+/// the records before it carried (`recorded_j`).
+pub fn last_step_energy(
+    summary: &vavswarm_plant::energyplus::RunSummary,
+    recorded_j: f64,
+) -> vavswarm_plant::energyplus::StepEnergy {
+    vavswarm_plant::energyplus::StepEnergy {
+        hvac_j: summary.energy.hvac_j - recorded_j,
+        ..Default::default()
+    }
+}
+
 /// The set points an actuation asks for.
 pub fn setpoints_of(a: &ZoneActuation) -> Setpoints {
     Setpoints {
@@ -322,12 +334,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
     let started = Instant::now();
     let spec = prepared.run_spec(run_dir.join("energyplus"));
     let (summary, mut node) = energyplus::run(&engine, spec, node)?;
-    // The last step's energy is only known now: the run total minus what was published.
-    let last = vavswarm_plant::energyplus::StepEnergy {
-        hvac_j: summary.energy.hvac_j - node.published_energy_j,
-        ..Default::default()
-    };
-    node.publish_pending(&last);
+    node.publish_pending(&last_step_energy(&summary, node.published_energy_j));
     let reason = if summary.stopped_early {
         "stopped"
     } else {

@@ -23,6 +23,16 @@ fn act(bus: &Bus, agent: &mut ZoneAgent) -> Result<()> {
     bus.put(&Topic::ZoneActuation(actuation.zone), &actuation)
 }
 
+/// Zone `zone`'s agent as the swarm file configures it (its fall-back: the file's schedule).
+pub fn agent_of(swarm: &SwarmFile, run_id: &str, zone: u32) -> ZoneAgent {
+    ZoneAgent::new(ZoneAgentConfig {
+        run_id: run_id.to_string(),
+        zone,
+        fallback_after_steps: swarm.timeouts.fallback_after_steps,
+        schedule: swarm.controller.schedule.unwrap_or_default(),
+    })
+}
+
 pub fn run(swarm: &SwarmFile, zone: u32, endpoint: &str) -> Result<()> {
     let (run_id, mut bus, tx, events) = super::join(swarm, endpoint)?;
     bus.subscribe(&bus.keys.key(&Topic::ZoneSensors(zone)), tx.clone())?;
@@ -31,12 +41,7 @@ pub fn run(swarm: &SwarmFile, zone: u32, endpoint: &str) -> Result<()> {
     bus.watch_alive(tx)?;
     bus.declare_alive(&format!("zone-{zone}"))?;
 
-    let mut agent = ZoneAgent::new(ZoneAgentConfig {
-        run_id,
-        zone,
-        fallback_after_steps: swarm.timeouts.fallback_after_steps,
-        schedule: swarm.controller.schedule.unwrap_or_default(),
-    });
+    let mut agent = agent_of(swarm, &run_id, zone);
     let controller_expected = swarm.controller.kind != "none";
     let mut controller_alive = false;
     // Set while the current step waits for its command: act at this instant without one.
