@@ -52,6 +52,17 @@ enum BenchWhat {
         #[arg(long)]
         json: bool,
     },
+    /// MADDPG's gradient step (hand-written gradients vs candle's autograd, in one run) and
+    /// one exploring action.
+    Maddpg {
+        /// Gradient steps timed of each kind.
+        #[arg(long, default_value_t = 500)]
+        steps: u32,
+        #[arg(long, default_value = "runs/bench-maddpg")]
+        out: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
     /// Each controller's decision (and learning) time per step, each driving the plant
     /// in-process through the zone agents' logic (no bus).
     Controllers {
@@ -107,6 +118,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             out,
             json,
         } => dqn(end, steps, &out, json),
+        BenchWhat::Maddpg { steps, out, json } => maddpg(steps, &out, json),
     }
 }
 
@@ -408,6 +420,40 @@ fn timed_launch(
         );
     }
     Ok(seconds)
+}
+
+fn maddpg(steps: u32, out: &std::path::Path, json: bool) -> Result<()> {
+    std::fs::create_dir_all(out)?;
+    eprintln!("bench: {steps} MADDPG gradient steps, hand-written and through autograd");
+    let t = vavswarm_agents::maddpg::bench::measure(steps)?;
+    let report = serde_json::json!({
+        "timings": t,
+        "ratio_to_autograd": t.gradient_step_ms / t.autograd_step_ms,
+        "year_of_updates_s": t.gradient_step_ms * YEAR_STEPS / 1e3,
+    });
+    write_json(&out.join("bench-maddpg.json"), &report)?;
+    if json {
+        return print_json(&report);
+    }
+    println!(
+        "MADDPG ({} thread(s), {} parameters)          ms   ratio",
+        t.threads, t.parameters
+    );
+    println!(
+        "  autograd gradient step          {:>8.3}    1.00",
+        t.autograd_step_ms
+    );
+    println!(
+        "  hand-written gradient step      {:>8.3}  {:>6.2}",
+        t.gradient_step_ms,
+        t.gradient_step_ms / t.autograd_step_ms
+    );
+    println!("  one exploring action            {:>8.4}", t.action_ms);
+    println!(
+        "  a year of updates (105,120)     {:>8.0} s",
+        t.gradient_step_ms * YEAR_STEPS / 1e3
+    );
+    Ok(())
 }
 
 fn dqn(end: MonthDay, steps: u32, out: &std::path::Path, json: bool) -> Result<()> {

@@ -81,6 +81,17 @@ impl Adam {
     }
 }
 
+/// `target` ← keep·`target` + (1 − keep)·`source`, in place (MADDPG's soft target update:
+/// keep = 1 − τ); the same pass as Adam's first moment.
+pub(crate) fn blend_into(target: &Var, source: &Var, keep: f32) -> Result<()> {
+    let blend = Moment {
+        beta: keep,
+        square: false,
+    };
+    target.as_tensor().inplace_op2(source.as_tensor(), &blend)?;
+    Ok(())
+}
+
 /// A contiguous f32 tensor's values.
 fn values<'a>(storage: &'a CpuStorage, layout: &Layout) -> candle_core::Result<&'a [f32]> {
     match (storage, layout.contiguous_offsets()) {

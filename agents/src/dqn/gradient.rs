@@ -187,28 +187,90 @@ pub fn td_loss_gradients(
         }
         through_relu(out, &input[r * width..(r + 1) * width]);
     }
-    // Hidden layers, last to first: dense products through candle.
-    for i in (0..layers - 1).rev() {
+    backward_from(net, &act, dz, layers - 2, Want::Weights, &mut grads)?;
+    Ok((loss, grads))
+}
+
+/// What a backward pass is asked for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Want {
+    /// Every variable's gradient (a network being trained).
+    Weights,
+    /// Only the input's gradient (a network that passes a gradient through, as MADDPG's
+    /// critic does to its actor): the weight products are skipped.
+    Input,
+}
+
+/// Back-propagates `d_outputs`, the loss's gradient of every output of the forward pass
+/// `act` (`batch × outputs`, row-major), through `net`. Returns the variables' gradients in
+/// [`QNetwork::vars`] order (for [`Want::Weights`]) or the input's (`batch × input`, for
+/// [`Want::Input`]).
+pub fn backward(
+    net: &QNetwork,
+    act: &Activations,
+    d_outputs: &[f32],
+    want: Want,
+) -> Result<Vec<Vec<f32>>> {
+    let sizes = net.sizes();
+    let layers = sizes.len() - 1;
+    if act.layers.len() != sizes.len() || d_outputs.len() != act.q_values().len() {
+        return Err(DqnError::Input(format!(
+            "{} output gradients for a forward pass of {} outputs through {} layers",
+            d_outputs.len(),
+            act.q_values().len(),
+            act.layers.len()
+        )));
+    }
+    let mut grads = vec![Vec::new(); 2 * layers];
+    let input = backward_from(net, act, d_outputs.to_vec(), layers - 1, want, &mut grads)?;
+    Ok(match want {
+        Want::Weights => grads,
+        Want::Input => vec![input],
+    })
+}
+
+/// Layers `top` down to 0: `dz` is the loss's gradient of layer `top`'s output before its
+/// ReLU. Writes each layer's weight and bias gradients into `grads` (for [`Want::Weights`])
+/// and returns the input's gradient (for [`Want::Input`], else empty). Dense products go
+/// through candle.
+fn backward_from(
+    net: &QNetwork,
+    act: &Activations,
+    mut dz: Vec<f32>,
+    top: usize,
+    want: Want,
+    grads: &mut [Vec<f32>],
+) -> Result<Vec<f32>> {
+    let sizes = net.sizes();
+    let vars = net.vars();
+    let batch = dz.len() / sizes[top + 1];
+    for i in (0..=top).rev() {
         let (fan_in, fan_out) = (sizes[i], sizes[i + 1]);
         let dz_t = matrix(&dz, batch, fan_out)?;
-        // The layer's input again as a tensor: keeping the forward pass's tensors alive
-        // instead measured slower (0.50 against 0.48 ms a step, five runs each).
-        let input = matrix(&act.layers[i], batch, fan_in)?;
-        grads[2 * i] = flat(&dz_t.t()?.matmul(&input)?)?;
-        let mut d_bias = vec![0.0f32; fan_out];
-        for row in dz.chunks(fan_out) {
-            for (b, d) in d_bias.iter_mut().zip(row) {
-                *b += d;
+        if want == Want::Weights {
+            // The layer's input again as a tensor: keeping the forward pass's tensors alive
+            // instead measured slower (0.50 against 0.48 ms a step, five runs each).
+            let input = matrix(&act.layers[i], batch, fan_in)?;
+            grads[2 * i] = flat(&dz_t.t()?.matmul(&input)?)?;
+            let mut d_bias = vec![0.0f32; fan_out];
+            for row in dz.chunks(fan_out) {
+                for (b, d) in d_bias.iter_mut().zip(row) {
+                    *b += d;
+                }
+            }
+            grads[2 * i + 1] = d_bias;
+            if i == 0 {
+                return Ok(Vec::new());
             }
         }
-        grads[2 * i + 1] = d_bias;
-        if i > 0 {
-            let mut dh = flat(&dz_t.matmul(vars[2 * i].as_tensor())?)?;
-            through_relu(&mut dh, &act.layers[i]);
-            dz = dh;
+        let mut dh = flat(&dz_t.matmul(vars[2 * i].as_tensor())?)?;
+        if i == 0 {
+            return Ok(dh);
         }
+        through_relu(&mut dh, &act.layers[i]);
+        dz = dh;
     }
-    Ok((loss, grads))
+    Ok(Vec::new())
 }
 
 #[cfg(test)]
@@ -311,6 +373,52 @@ mod tests {
         // Huber with targets of ±5 around outputs near 0: both of its pieces are used.
         case_with(&[14, 128, 128, 12], 64, 6, 6, TdLoss::Huber { delta: 1.0 });
         case_with(&[5, 7, 3], 9, 1, 7, TdLoss::Huber { delta: 2.5 });
+    }
+
+    /// `backward` against autograd on loss = Σ outputs ⊙ G, whose output gradient is G.
+    fn dense_case(sizes: &[usize], batch: usize, seed: u64) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let net = QNetwork::new(sizes, &mut rng).unwrap();
+        let n_out = *sizes.last().unwrap();
+        let mut values =
+            |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-1.0..1.0)).collect() };
+        let (states, g) = (values(batch * sizes[0]), values(batch * n_out));
+        let dev = &Device::Cpu;
+        let x = Var::from_tensor(&Tensor::from_slice(&states, (batch, sizes[0]), dev).unwrap())
+            .unwrap();
+        let g_t = Tensor::from_slice(&g, (batch, n_out), dev).unwrap();
+        let loss = (net.forward(x.as_tensor()).unwrap() * g_t)
+            .unwrap()
+            .sum_all()
+            .unwrap();
+        let reference = loss.backward().unwrap();
+        let act = forward(&net, &states, batch).unwrap();
+        let weights = backward(&net, &act, &g, Want::Weights).unwrap();
+        let input = backward(&net, &act, &g, Want::Input).unwrap();
+        let mut expected: Vec<Vec<f32>> = net
+            .vars()
+            .iter()
+            .map(|v| flat(reference.get(v.as_tensor()).unwrap()).unwrap())
+            .collect();
+        let ours: Vec<&Vec<f32>> = weights.iter().chain(&input).collect();
+        expected.push(flat(reference.get(x.as_tensor()).unwrap()).unwrap());
+        assert_eq!(ours.len(), expected.len());
+        for (i, (a, r)) in ours.iter().zip(&expected).enumerate() {
+            assert_eq!(a.len(), r.len(), "gradient {i}");
+            let scale = r.iter().fold(0.0f32, |m, x| m.max(x.abs())).max(1e-6);
+            for (a, r) in a.iter().zip(r) {
+                assert!((a - r).abs() <= 1e-4 * scale, "gradient {i}: {a} vs {r}");
+            }
+        }
+        assert!(backward(&net, &act, &g[1..], Want::Input).is_err());
+    }
+
+    #[test]
+    fn dense_backward_equals_candles_autograd() {
+        dense_case(&[36, 128, 128, 1], 128, 11); // MADDPG's critic
+        dense_case(&[4, 128, 128, 2], 128, 12); // MADDPG's actor
+        dense_case(&[5, 7, 3], 9, 13);
+        dense_case(&[3, 4], 5, 14); // no hidden layer
     }
 
     #[test]

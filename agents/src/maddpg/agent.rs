@@ -7,7 +7,8 @@
 //!    and humidities the actions led to, this step's working-hours flag, `site.hvac_energy_j`
 //!    of the step the previous actions ran, L_S against the policies they were taken in);
 //! 3. acts at once from the current actors (exploring when training, greedy when frozen);
-//! 4. when training, runs `gradient_steps_per_step` gradient steps ([`MaddpgController::learn`]).
+//! 4. when training, runs `gradient_steps_per_step` gradient steps every `learn_every` control
+//!    steps ([`MaddpgController::learn`]).
 //!
 //! A step that cannot be used (wrong zone count, a NaN reading) repeats the last decision
 //! (all zones ON if there is none), stores nothing and breaks the transition chain.
@@ -126,8 +127,16 @@ impl MaddpgController {
         self.pending = None;
     }
 
-    /// Runs this control step's learning: `gradient_steps_per_step` gradient steps.
+    /// Runs this control step's learning: `gradient_steps_per_step` gradient steps, on every
+    /// `learn_every`-th step decided.
     pub fn learn(&mut self) {
+        if !self
+            .stats
+            .steps
+            .is_multiple_of(u64::from(self.config().learn_every))
+        {
+            return;
+        }
         for _ in 0..self.config().gradient_steps_per_step {
             match self.learner.train_step() {
                 Ok(Some(losses)) => self.stats.last_losses = Some(losses),
@@ -380,6 +389,41 @@ pub(crate) mod tests {
         );
         assert!(right * 100 >= total * 95, "{right}/{total} right");
         assert_eq!(c.stats().transitions, 1599, "frozen: nothing stored");
+    }
+
+    #[test]
+    fn learn_every_thins_the_gradient_steps() {
+        let updates = |learn_every: u32| {
+            let config = MaddpgConfig {
+                learning_starts: 16,
+                batch_size: 16,
+                actor_hidden: vec![8],
+                critic_hidden: vec![16],
+                learn_every,
+                ..toy_config(3)
+            };
+            let mut c = MaddpgController::new(config).unwrap();
+            let mut toy = Toy::new();
+            for _ in 0..200 {
+                toy.run(&mut c);
+            }
+            assert_eq!(c.stats().transitions, 199, "every step still stored");
+            c.learner().updates()
+        };
+        let (every, fourth) = (updates(1), updates(4));
+        assert!(every > 150, "{every}");
+        assert!(fourth.abs_diff(every / 4) <= 1, "{fourth} vs {every}");
+        let bad = MaddpgConfig {
+            learn_every: 0,
+            ..toy_config(3)
+        };
+        assert!(
+            MaddpgController::new(bad)
+                .err()
+                .unwrap()
+                .to_string()
+                .contains("learn_every")
+        );
     }
 
     #[test]

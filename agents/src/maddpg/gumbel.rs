@@ -65,6 +65,34 @@ pub fn straight_through(soft: &Tensor) -> Result<Tensor> {
     Ok((offset + soft)?)
 }
 
+/// [`gumbel_softmax`] on plain rows of two: softmax((ℓ + g) / temperature) of each row of
+/// `logits` (`batch × 2`, row-major) with `noise` of the same shape.
+pub fn gumbel_softmax_rows(logits: &[f32], noise: &[f32], temperature: f64) -> Vec<f32> {
+    let scale = (1.0 / temperature) as f32;
+    let mut soft = Vec::with_capacity(logits.len());
+    for (l, g) in logits.chunks(ACTION_DIM).zip(noise.chunks(ACTION_DIM)) {
+        let u: Vec<f32> = l.iter().zip(g).map(|(l, g)| (l + g) * scale).collect();
+        let top = u.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x));
+        let e: Vec<f32> = u.iter().map(|x| (x - top).exp()).collect();
+        let sum: f32 = e.iter().sum();
+        soft.extend(e.iter().map(|e| e / sum));
+    }
+    soft
+}
+
+/// The logits' gradient through [`gumbel_softmax_rows`], given its output `soft` and the
+/// loss's gradient `d_soft` of it: dℓ_k = y_k·(dy_k − Σ_j y_j·dy_j) / temperature. With the
+/// straight-through estimator the one-hot's gradient is `d_soft`.
+pub fn gumbel_softmax_backward(soft: &[f32], d_soft: &[f32], temperature: f64) -> Vec<f32> {
+    let scale = (1.0 / temperature) as f32;
+    let mut d_logits = Vec::with_capacity(soft.len());
+    for (y, dy) in soft.chunks(ACTION_DIM).zip(d_soft.chunks(ACTION_DIM)) {
+        let dot: f32 = y.iter().zip(dy).map(|(y, dy)| y * dy).sum();
+        d_logits.extend(y.iter().zip(dy).map(|(y, dy)| y * (dy - dot) * scale));
+    }
+    d_logits
+}
+
 /// Whether a row [OFF, ON] of logits (or probabilities) says ON: strictly larger ON.
 pub fn argmax_on(row: &[f32]) -> bool {
     row.len() == ACTION_DIM && row[1] > row[0]
@@ -113,6 +141,40 @@ mod tests {
             vec![vec![0., 1.], vec![1., 0.], vec![1., 0.]]
         );
         assert!(argmax_on(&[-1.0, 2.0]) && !argmax_on(&[2.0, -1.0]) && !argmax_on(&[1.0, 1.0]));
+    }
+
+    #[test]
+    fn plain_rows_equal_the_tensor_version_and_its_gradient() {
+        let dev = &Device::Cpu;
+        let (logits, noise) = (
+            [0.3f32, -0.4, 0.1, 0.6, -2.0, 3.0],
+            [0.5f32, -0.2, 0.0, 0.3, 1.0, -1.0],
+        );
+        let weights = [1.0f32, 3.0, -2.0, 0.5, 0.25, -1.5];
+        let var = candle_core::Var::from_slice(&logits, (3, 2), dev).unwrap();
+        let noise_t = Tensor::from_slice(&noise, (3, 2), dev).unwrap();
+        let soft_t = gumbel_softmax(var.as_tensor(), &noise_t, 0.7).unwrap();
+        let loss = (&soft_t * Tensor::from_slice(&weights, (3, 2), dev).unwrap())
+            .unwrap()
+            .sum_all()
+            .unwrap();
+        let reference = loss.backward().unwrap();
+        let soft = gumbel_softmax_rows(&logits, &noise, 0.7);
+        assert!(close(
+            &soft,
+            &soft_t.flatten_all().unwrap().to_vec1::<f32>().unwrap()
+        ));
+        let d_logits = gumbel_softmax_backward(&soft, &weights, 0.7);
+        let expected = reference
+            .get(var.as_tensor())
+            .unwrap()
+            .flatten_all()
+            .unwrap();
+        assert!(
+            close(&d_logits, &expected.to_vec1::<f32>().unwrap()),
+            "{d_logits:?}"
+        );
+        assert!(d_logits.iter().any(|g| g.abs() > 1e-3));
     }
 
     #[test]

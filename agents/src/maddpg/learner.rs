@@ -23,25 +23,46 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use super::gumbel::{argmax_on, gumbel_noise, gumbel_softmax, hard_one_hot, straight_through};
+use super::gumbel::{argmax_on, gumbel_noise, gumbel_softmax_backward, gumbel_softmax_rows};
 use super::observation::{
-    ACTION_DIM, OBS_DIM, critic_input, critic_input_dim, joint_one_hot, with_action, zone_columns,
+    ACTION_DIM, OBS_DIM, critic_input, critic_input_dim, joint_one_hot, one_hot,
 };
 use super::replay::{JointBatch, JointReplay, JointTransition};
 use super::{DqnError, MaddpgConfig, Result};
-use crate::dqn::adam::Adam;
-use crate::dqn::learner::{LearnerConfig, td_target};
+use crate::dqn::adam::{Adam, blend_into};
+use crate::dqn::gradient::{TdLoss, Want, backward, forward, td_loss_gradients};
+use crate::dqn::learner::{LearnerConfig, td_targets};
 use crate::dqn::network::{QNetwork, parameter_count};
 
-/// θ' ← (1 − τ)·θ' + τ·θ for every weight of `target` (same sizes as `online`).
+mod autograd;
+
+/// θ' ← (1 − τ)·θ' + τ·θ for every weight of `target` (same sizes as `online`), in place.
 pub fn soft_update(target: &QNetwork, online: &QNetwork, tau: f64) -> Result<()> {
     if target.sizes() != online.sizes() {
         return Err(DqnError::Config("networks of different sizes".into()));
     }
     for (t, o) in target.vars().iter().zip(online.vars()) {
-        t.set(&((t.as_tensor() * (1.0 - tau))? + (o.as_tensor() * tau)?)?)?;
+        blend_into(t, &o, (1.0 - tau) as f32)?;
     }
     Ok(())
+}
+
+/// Columns `start..start + width` of every row of `rows` (`row_width` values a row).
+fn columns(rows: &[f32], row_width: usize, start: usize, width: usize) -> Vec<f32> {
+    rows.chunks(row_width)
+        .flat_map(|row| &row[start..start + width])
+        .copied()
+        .collect()
+}
+
+/// Rows of `left` followed by rows of `right` (both `batch` rows): the critic's [o, a].
+fn side_by_side(left: &[f32], right: &[f32], batch: usize) -> Vec<f32> {
+    let (l, r) = (left.len() / batch, right.len() / batch);
+    left.chunks(l)
+        .zip(right.chunks(r))
+        .flat_map(|(a, b)| a.iter().chain(b))
+        .copied()
+        .collect()
 }
 
 /// One agent's networks (the DQN's MLP: ReLU between layers, seeded PyTorch-style init).
@@ -322,62 +343,87 @@ impl MaddpgLearner {
         self.train_on(&batch).map(Some)
     }
 
-    /// One gradient step of every agent on `batch` (the module's steps 1–3).
+    /// One gradient step of every agent on `batch` (the module's steps 1–3), its gradients
+    /// written out by hand (`dqn::gradient`, the Gumbel-softmax's in `gumbel`): at these
+    /// sizes candle's autograd spends most of the step on small-tensor bookkeeping.
+    /// [`MaddpgLearner::train_on_autograd`] is the same step through autograd, the reference.
     pub fn train_on(&mut self, batch: &JointBatch) -> Result<UpdateLosses> {
-        let (n, b, dev) = (self.zones(), batch.size, &Device::Cpu);
+        let (n, b) = (self.zones(), batch.size);
         let c = &self.config;
-        let obs = Tensor::from_slice(&batch.observations, (b, n * OBS_DIM), dev)?;
-        let next_obs = Tensor::from_slice(&batch.next_observations, (b, n * OBS_DIM), dev)?;
-        let actions = Tensor::from_slice(&batch.actions, (b, n * ACTION_DIM), dev)?;
-        let rewards = Tensor::from_slice(&batch.rewards, (b, n), dev)?;
-        let not_terminal = Tensor::from_slice(&batch.not_terminal, b, dev)?;
+        let (obs_width, critic_width) = (n * OBS_DIM, critic_input_dim(n));
 
-        // 1. a'_j = one-hot argmax π'_j(o'_j), and the critics' inputs.
-        let mut next_actions = Vec::with_capacity(n);
+        // 1. a'_j = one-hot argmax π'_j(o'_j), and the critics' inputs [o, a] row by row.
+        let mut next_actions = vec![0.0f32; b * n * ACTION_DIM];
         for (j, agent) in self.agents.iter().enumerate() {
-            let logits = agent
-                .target_actor
-                .forward(&zone_columns(&next_obs, j, OBS_DIM)?)?;
-            next_actions.push(hard_one_hot(&logits)?);
+            let local = columns(&batch.next_observations, obs_width, j * OBS_DIM, OBS_DIM);
+            let logits = forward(&agent.target_actor, &local, b)?;
+            for (r, l) in logits.q_values().chunks(ACTION_DIM).enumerate() {
+                let at = r * n * ACTION_DIM + j * ACTION_DIM;
+                next_actions[at..at + ACTION_DIM].copy_from_slice(&one_hot(argmax_on(l)));
+            }
         }
-        let next_input = critic_input(&next_obs, &Tensor::cat(&next_actions, 1)?)?;
-        let input = critic_input(&obs, &actions)?;
+        let next_input = side_by_side(&batch.next_observations, &next_actions, b);
+        let input = side_by_side(&batch.observations, &batch.actions, b);
+        let q_sa = vec![0u32; b]; // the critic's one output
 
         // 2. Each agent's critic, then its actor.
         let mut losses = UpdateLosses::default();
         for (i, agent) in self.agents.iter_mut().enumerate() {
-            // y_i = r_i + γ·Q'_i(o', a') (the DQN's TD target; the max over one column is it).
-            let q_next = agent.target_critic.forward(&next_input)?.detach();
-            let r_i = rewards.narrow(1, i, 1)?.squeeze(1)?;
-            let y = td_target(&r_i, &not_terminal, &q_next, c.gamma)?;
-            let q = agent.critic.forward(&input)?.squeeze(1)?;
-            let critic_loss = candle_nn::loss::mse(&q, &y)?;
-            let grads = critic_loss.backward()?;
-            agent.critic_adam.step(&grads, &self.critic_adam_config)?;
+            // y_i = r_i + γ·Q'_i(o', a'); loss (Q_i(o, a) − y_i)².
+            let q_next = forward(&agent.target_critic, &next_input, b)?;
+            let r_i = columns(&batch.rewards, n, i, 1);
+            let y = td_targets(&r_i, &batch.not_terminal, q_next.q_values(), c.gamma)?;
+            let (critic_loss, grads) =
+                td_loss_gradients(&agent.critic, &input, &q_sa, &y, TdLoss::Mse)?;
+            agent
+                .critic_adam
+                .step_flat(&grads, &self.critic_adam_config)?;
 
             // a_i from π_i (straight-through Gumbel-softmax), the others' from the batch.
-            let logits = agent.actor.forward(&zone_columns(&obs, i, OBS_DIM)?)?;
+            let local = columns(&batch.observations, obs_width, i * OBS_DIM, OBS_DIM);
+            let actor = forward(&agent.actor, &local, b)?;
+            let logits = actor.q_values();
             let noise = gumbel_noise(&mut self.noise_rng, b * ACTION_DIM);
-            let noise = Tensor::from_vec(noise, (b, ACTION_DIM), dev)?;
-            let a_i = straight_through(&gumbel_softmax(&logits, &noise, c.gumbel_temperature)?)?;
-            let joint = critic_input(&obs, &with_action(&actions, i, &a_i)?)?;
-            let q_pi = agent.critic.forward(&joint)?;
-            let penalty = (logits.sqr()?.mean_all()? * c.actor_logit_reg)?;
-            let actor_loss = (q_pi.mean_all()?.neg()? + penalty)?;
-            let grads = actor_loss.backward()?;
-            agent.actor_adam.step(&grads, &self.actor_adam_config)?;
+            let soft = gumbel_softmax_rows(logits, &noise, c.gumbel_temperature);
+            let a_i = obs_width + i * ACTION_DIM;
+            let mut joint = input.clone();
+            for (row, y) in joint.chunks_mut(critic_width).zip(soft.chunks(ACTION_DIM)) {
+                row[a_i..a_i + ACTION_DIM].copy_from_slice(&one_hot(argmax_on(y)));
+            }
+            let critic = forward(&agent.critic, &joint, b)?;
 
-            losses.critic += critic_loss.to_scalar::<f32>()? / n as f32;
-            losses.actor += actor_loss.to_scalar::<f32>()? / n as f32;
+            // Actor loss −mean Q_i + reg·mean(ℓ²): dL/dQ = −1/b for every row, back through
+            // the critic to a_i's columns, through the straight-through softmax to ℓ.
+            let d_q = vec![-1.0 / b as f32; b];
+            let d_joint = backward(&agent.critic, &critic, &d_q, Want::Input)?.remove(0);
+            let d_soft = columns(&d_joint, critic_width, a_i, ACTION_DIM);
+            let mut d_logits = gumbel_softmax_backward(&soft, &d_soft, c.gumbel_temperature);
+            let reg = c.actor_logit_reg as f32 / logits.len() as f32;
+            for (d, l) in d_logits.iter_mut().zip(logits) {
+                *d += 2.0 * reg * l;
+            }
+            let grads = backward(&agent.actor, &actor, &d_logits, Want::Weights)?;
+            agent
+                .actor_adam
+                .step_flat(&grads, &self.actor_adam_config)?;
+
+            let q_pi = critic.q_values().iter().sum::<f32>() / b as f32;
+            let penalty = reg * logits.iter().map(|l| l * l).sum::<f32>();
+            losses.critic += critic_loss / n as f32;
+            losses.actor += (penalty - q_pi) / n as f32;
         }
+        self.soft_update_targets()?;
+        Ok(losses)
+    }
 
-        // 3. Soft target updates.
+    /// 3. Every target network: θ' ← (1 − τ)·θ' + τ·θ; one gradient step done.
+    fn soft_update_targets(&mut self) -> Result<()> {
         for agent in &self.agents {
-            soft_update(&agent.target_actor, &agent.actor, c.tau)?;
-            soft_update(&agent.target_critic, &agent.critic, c.tau)?;
+            soft_update(&agent.target_actor, &agent.actor, self.config.tau)?;
+            soft_update(&agent.target_critic, &agent.critic, self.config.tau)?;
         }
         self.updates += 1;
-        Ok(losses)
+        Ok(())
     }
 
     /// Every agent, mutable (a checkpoint loads into them).
@@ -516,6 +562,60 @@ mod tests {
                 assert!((t - (0.9 * b + 0.1 * o)).abs() < 1e-6);
             }
         }
+    }
+
+    #[test]
+    fn the_hand_written_step_is_the_autograd_step() {
+        // The default networks (128, 128) of six zones, three steps on the same batches.
+        let config = MaddpgConfig {
+            batch_size: 32,
+            learning_starts: 32,
+            gumbel_temperature: 0.7,
+            actor_logit_reg: 0.1,
+            ..MaddpgConfig::default()
+        };
+        let (mut ours, mut reference) = (
+            MaddpgLearner::new(config.clone()).unwrap(),
+            MaddpgLearner::new(config).unwrap(),
+        );
+        for t in random_transitions(64, 6, 9) {
+            ours.observe(&t).unwrap();
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(10);
+        for step in 0..3 {
+            let batch = ours.replay().sample(32, &mut rng).unwrap();
+            let (a, b) = (
+                ours.train_on(&batch).unwrap(),
+                reference.train_on_autograd(&batch).unwrap(),
+            );
+            let near = |x: f32, y: f32| (x - y).abs() <= 1e-4 * y.abs().max(1.0);
+            assert!(
+                near(a.critic, b.critic) && near(a.actor, b.actor),
+                "step {step}: {a:?} vs {b:?}"
+            );
+            for (x, y) in ours.agents().iter().zip(reference.agents()) {
+                for ((name, n1), (_, n2)) in x.named_networks().iter().zip(y.named_networks()) {
+                    let (w1, w2) = (n1.flat_weights().unwrap(), n2.flat_weights().unwrap());
+                    let worst = w1
+                        .iter()
+                        .zip(&w2)
+                        .fold(0.0f32, |m, (p, q)| m.max((p - q).abs()));
+                    assert!(
+                        worst < 1e-5,
+                        "step {step}, {name}: weights differ by {worst}"
+                    );
+                }
+            }
+        }
+        assert_eq!(ours.rng_positions(), reference.rng_positions());
+        assert_eq!(ours.updates(), 3);
+        let moved = ours.agents()[0].actor().flat_weights().unwrap();
+        let fresh = MaddpgLearner::new(ours.config().clone()).unwrap();
+        assert_ne!(
+            moved,
+            fresh.agents()[0].actor().flat_weights().unwrap(),
+            "the actor learned"
+        );
     }
 
     #[test]

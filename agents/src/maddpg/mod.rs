@@ -32,6 +32,7 @@
 #![warn(missing_docs)]
 
 pub mod agent;
+pub mod bench;
 pub mod checkpoint;
 pub mod gumbel;
 pub mod learner;
@@ -78,8 +79,12 @@ pub struct MaddpgConfig {
     pub zones: usize,
     /// Learn online (explore, store, train) or act greedily and frozen.
     pub training: bool,
-    /// Gradient steps per control step (each updates every agent once).
+    /// Gradient steps per learning control step (each updates every agent once).
     pub gradient_steps_per_step: u32,
+    /// Learn on every `learn_every`-th control step only (1: every step, like the DQN). The
+    /// original MADDPG code learns every 100 steps; a larger value trades sample reuse for
+    /// epoch time, which for MADDPG is almost all learning.
+    pub learn_every: u32,
     /// How the building's reward is shared between the agents.
     pub reward_split: RewardSplit,
     /// The paper's reward (factors, bands, energy reference).
@@ -134,6 +139,7 @@ impl Default for MaddpgConfig {
             zones: DEFAULT_ZONES,
             training: true,
             gradient_steps_per_step: DEFAULT_GRADIENT_STEPS_PER_STEP,
+            learn_every: 1,
             reward_split: RewardSplit::Team,
             reward: RewardConfig::default(),
             reward_scale: DEFAULT_REWARD_SCALE,
@@ -169,6 +175,9 @@ impl MaddpgConfig {
         let unit = |x: f64| (0.0..=1.0).contains(&x);
         if self.zones == 0 {
             return bad("zones", "must be > 0");
+        }
+        if self.learn_every == 0 {
+            return bad("learn_every", "must be > 0 (1 learns every control step)");
         }
         if let Err(why) = self.reward.validate() {
             return bad("reward:", &why);
