@@ -419,6 +419,18 @@ impl SwarmFile {
                 c.kind
             );
         }
+        if c.kind == "mpc" && c.checkpoint.is_none() {
+            // A run shorter than the identification would end with no model to save.
+            let days = self.scenario.run_period.days();
+            let identify = c.mpc.clone().unwrap_or_default().identification_days;
+            if identify >= f64::from(days) {
+                bail!(
+                    "controller.mpc.identification_days: {identify} days of identification do not fit in the run period of {days} day(s) ({} to {}); shorten it (and holdout_days) or lengthen scenario.run_period",
+                    self.scenario.run_period.begin,
+                    self.scenario.run_period.end
+                );
+            }
+        }
         if let Some(dir) = &c.checkpoint {
             let Some(file) = c.checkpoint_file() else {
                 bail!(
@@ -514,5 +526,18 @@ mod tests {
             "[controller.schedule]\nsetback = { heating_f = 80.0, cooling_f = 60.0 }\n",
             "controller.schedule: setback",
         );
+        // An MPC whose identification outlasts the run would end with no model.
+        let short = "[scenario]\nrun_period = { begin = \"01-02\", end = \"01-05\" }\n";
+        bad(
+            &format!("{short}[controller]\nkind = \"mpc\"\n"),
+            "controller.mpc.identification_days: 14 days",
+        );
+        let fits = format!(
+            "{short}[controller]\nkind = \"mpc\"\n[controller.mpc]\nidentification_days = 2.0\nholdout_days = 0.5\n"
+        );
+        toml::from_str::<SwarmFile>(&fits)
+            .unwrap()
+            .validate()
+            .unwrap();
     }
 }
