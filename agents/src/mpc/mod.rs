@@ -15,6 +15,10 @@
 //! `hvac_energy_j`. At the end it fits the model on all but the last `holdout_days`, reports
 //! the one-step errors on those ([`IdentificationReport`]), refits on every sample and
 //! controls. A fit that fails (too few usable samples) is retried a simulated day later.
+//! While controlling it keeps recording, and every `refit_every_days` re-identifies on the
+//! last `refit_window_days` ([`MpcController::refit`]'s rule keeps a worse fit out): the
+//! building of January is not the building of July (a model identified in January let
+//! the zones overheat in summer, 70–86 % of working-hour zone-steps above 74 °F).
 //! [`MpcController::with_model`] skips identification with a model saved from another run
 //! ([`ThermalModel::to_json`] / [`ThermalModel::from_json`]).
 //!
@@ -39,7 +43,7 @@ use vavswarm_proto::v1::ComfortPolicy;
 use crate::band::{c_to_f, working_hours_ahead};
 use crate::controller::{Controller, StepInputs, ZoneDecision};
 use crate::dqn::reward::RewardConfig;
-pub use model::{Features, PredictionErrors, Sample, ThermalModel};
+pub use model::{EnergyTerms, Features, PredictionErrors, Sample, ThermalModel};
 
 /// Zones of the paper's office.
 pub const DEFAULT_ZONES: usize = 6;
@@ -53,8 +57,15 @@ pub const DEFAULT_RIDGE: f64 = 1e-6;
 pub const DEFAULT_IDENTIFICATION_DAYS: f64 = 14.0;
 /// Of those, the last days held out to report the model's errors.
 pub const DEFAULT_HOLDOUT_DAYS: f64 = 3.0;
+/// Simulated days between re-identifications while controlling.
+pub const DEFAULT_REFIT_EVERY_DAYS: f64 = 1.0;
+/// The window of recent days a re-identification fits on.
+pub const DEFAULT_REFIT_WINDOW_DAYS: f64 = 14.0;
 /// Per-step probability that a zone's excitation spell starts.
 pub const DEFAULT_EXCITE_START_PROB: f64 = 0.05;
+/// Per-step probability that a spell of inverted action starts while controlling, outside
+/// working hours: with spells of ~7 steps, ~6 % of those zone-steps.
+pub const DEFAULT_CONTROL_EXCITE_START_PROB: f64 = 0.01;
 /// Per-step probability that a spell ends.
 pub const DEFAULT_EXCITE_STOP_PROB: f64 = 0.15;
 /// Step length used when the site's calendar does not carry one, h.
@@ -102,16 +113,28 @@ pub struct MpcConfig {
     pub max_sweeps: u32,
     /// The identification's feature set.
     pub features: Features,
+    /// The energy model's zone terms: shared by the zones or each its own.
+    pub energy_terms: EnergyTerms,
     /// Ridge factor of the fits.
     pub ridge: f64,
     /// Simulated days of identification.
     pub identification_days: f64,
     /// The last days of identification held out for the report.
     pub holdout_days: f64,
+    /// Re-identify while controlling every so many simulated days (0: keep the first
+    /// model for good). A model identified in January does not know July.
+    pub refit_every_days: f64,
+    /// The recent days a re-identification fits on.
+    pub refit_window_days: f64,
     /// Per-step probability that a zone's excitation spell starts.
     pub excite_start_prob: f64,
     /// Per-step probability that a spell ends.
     pub excite_stop_prob: f64,
+    /// While controlling and re-identifying, outside working hours and the horizon before
+    /// them: the per-step probability that a zone's spell of the inverted action starts
+    /// (ends with `excite_stop_prob`). Without it the closed loop stops showing what OFF
+    /// saves, and the refits drift to ON around the clock.
+    pub control_excite_start_prob: f64,
     /// Seed of the excitation.
     pub seed: u64,
     /// Step length when the site's calendar has none, h.
@@ -126,11 +149,15 @@ impl Default for MpcConfig {
             blocks: DEFAULT_BLOCKS.to_vec(),
             max_sweeps: DEFAULT_MAX_SWEEPS,
             features: Features::Thermostat,
+            energy_terms: EnergyTerms::Shared,
             ridge: DEFAULT_RIDGE,
             identification_days: DEFAULT_IDENTIFICATION_DAYS,
             holdout_days: DEFAULT_HOLDOUT_DAYS,
+            refit_every_days: DEFAULT_REFIT_EVERY_DAYS,
+            refit_window_days: DEFAULT_REFIT_WINDOW_DAYS,
             excite_start_prob: DEFAULT_EXCITE_START_PROB,
             excite_stop_prob: DEFAULT_EXCITE_STOP_PROB,
+            control_excite_start_prob: DEFAULT_CONTROL_EXCITE_START_PROB,
             seed: 0,
             step_hours: DEFAULT_STEP_HOURS,
         }
@@ -163,9 +190,23 @@ impl MpcConfig {
         if !days_ok {
             return bad("holdout_days must be > 0 and < identification_days".into());
         }
+        if !(self.refit_every_days.is_finite() && self.refit_every_days >= 0.0) {
+            return bad("refit_every_days must be ≥ 0 (0: never re-identify)".into());
+        }
+        if self.refit_every_days > 0.0
+            && !(self.refit_window_days.is_finite()
+                && self.refit_window_days > self.refit_every_days)
+        {
+            return bad(
+                "refit_window_days must be longer than refit_every_days (its last \
+                 refit_every_days judge the refit)"
+                    .into(),
+            );
+        }
         for (name, p) in [
             ("excite_start_prob", self.excite_start_prob),
             ("excite_stop_prob", self.excite_stop_prob),
+            ("control_excite_start_prob", self.control_excite_start_prob),
         ] {
             if !(0.0..=1.0).contains(&p) {
                 return bad(format!("{name} must be in [0, 1]"));
@@ -212,6 +253,12 @@ pub struct MpcStats {
     pub fit_failures: u64,
     /// Plans rolled out by the last decision's search.
     pub last_evaluations: u32,
+    /// Re-identifications that replaced the model.
+    pub refits: u64,
+    /// Re-identifications that predicted the latest days worse and were dropped.
+    pub refits_dropped: u64,
+    /// Zone-steps whose planned action was inverted to keep the closed loop exciting.
+    pub excited_zone_steps: u64,
 }
 
 /// What one step showed, kept until the next one closes the transition.
@@ -233,6 +280,9 @@ pub struct MpcController {
     previous: Option<Seen>,
     elapsed_h: f64,
     fit_at_h: f64,
+    refit_at_h: f64,
+    /// The adopted model's errors on the latest days, at the last re-identification.
+    last_refit: Option<PredictionErrors>,
     rng: ChaCha8Rng,
     /// Per zone: inside an excitation spell.
     spells: Vec<bool>,
@@ -248,6 +298,8 @@ impl MpcController {
             rng: ChaCha8Rng::seed_from_u64(config.seed),
             spells: vec![false; config.zones],
             fit_at_h: config.identification_days * 24.0,
+            refit_at_h: config.refit_every_days * 24.0,
+            last_refit: None,
             config,
             model: None,
             report: None,
@@ -306,12 +358,12 @@ impl MpcController {
                 b.into_iter().map(|(_, s)| s.clone()).collect(),
             )
         };
-        let reported = ThermalModel::fit(&training, c.features, c.ridge)?;
+        let reported = ThermalModel::fit_with(&training, c.features, c.energy_terms, c.ridge)?;
         let all: Vec<Sample> = training
             .into_iter()
             .chain(held_out.iter().cloned())
             .collect();
-        let model = ThermalModel::fit(&all, c.features, c.ridge)?;
+        let model = ThermalModel::fit_with(&all, c.features, c.energy_terms, c.ridge)?;
         self.report = Some(IdentificationReport {
             features: c.features,
             training_samples: all.len() - held_out.len(),
@@ -319,8 +371,60 @@ impl MpcController {
             skipped_samples: self.stats.skipped_samples,
         });
         self.model = Some(model);
-        self.samples = Vec::new();
+        self.refit_at_h = self.elapsed_h + c.refit_every_days * 24.0;
+        if c.refit_every_days == 0.0 {
+            self.samples = Vec::new();
+        }
         Ok(())
+    }
+
+    /// Re-identification on the recent window: a model fitted on all of it but its last
+    /// `refit_every_days` replaces the current one if it predicts those days at least as
+    /// well (one-step temperature error over persistence's, plus the relative energy
+    /// error), and is then refitted on the whole window. Closed-loop data can be poor in
+    /// excitation; the comparison keeps a fit on it from making the model worse.
+    fn refit(&mut self) {
+        let c = &self.config;
+        self.refit_at_h = self.elapsed_h + c.refit_every_days * 24.0;
+        let oldest = self.elapsed_h - c.refit_window_days * 24.0;
+        self.samples.retain(|(h, _)| *h > oldest);
+        let split = self.elapsed_h - c.refit_every_days * 24.0;
+        let (older, latest): (Vec<Sample>, Vec<Sample>) = {
+            let (a, b): (Vec<_>, Vec<_>) = self.samples.iter().partition(|(h, _)| *h <= split);
+            (
+                a.into_iter().map(|(_, s)| s.clone()).collect(),
+                b.into_iter().map(|(_, s)| s.clone()).collect(),
+            )
+        };
+        let Some(current) = &self.model else { return };
+        let score = |e: &PredictionErrors| {
+            e.temperature_rmse_f / e.persistence_rmse_f.max(1e-9) + e.energy_relative_error
+        };
+        let candidate = ThermalModel::fit_with(&older, c.features, c.energy_terms, c.ridge);
+        let (now, new) = match &candidate {
+            Ok(m) if !latest.is_empty() => (
+                model::prediction_errors(current, &latest),
+                model::prediction_errors(m, &latest),
+            ),
+            _ => {
+                self.stats.refits_dropped += 1;
+                return;
+            }
+        };
+        let refitted = if score(&new) <= score(&now) {
+            let all: Vec<Sample> = older.into_iter().chain(latest).collect();
+            ThermalModel::fit_with(&all, c.features, c.energy_terms, c.ridge).ok()
+        } else {
+            None
+        };
+        match refitted {
+            Some(m) => {
+                self.model = Some(m);
+                self.last_refit = Some(new);
+                self.stats.refits += 1;
+            }
+            None => self.stats.refits_dropped += 1,
+        }
     }
 
     /// Stores the transition from the previous step to `seen` (policies as reported).
@@ -356,20 +460,29 @@ impl MpcController {
         }
     }
 
-    /// The exciting policy of the identification.
+    /// The exciting policy of the identification: ON in working hours, OFF otherwise,
+    /// inverted during spells.
     fn excite(&mut self, working: bool) -> usize {
-        let (start, stop) = (self.config.excite_start_prob, self.config.excite_stop_prob);
-        let mut action = 0;
+        let all = (1usize << self.config.zones) - 1;
+        let base = if working { all } else { 0 };
+        base ^ self.spells(self.config.excite_start_prob)
+    }
+
+    /// One step of every zone's two-state spell chain (start with `start`, end with
+    /// `excite_stop_prob`); the bits of the zones inside a spell.
+    fn spells(&mut self, start: f64) -> usize {
+        let stop = self.config.excite_stop_prob;
+        let mut inside = 0;
         for (i, spell) in self.spells.iter_mut().enumerate() {
             let flip: f64 = self.rng.random();
             if flip < if *spell { stop } else { start } {
                 *spell = !*spell;
             }
-            if working != *spell {
-                action |= 1 << i;
+            if *spell {
+                inside |= 1 << i;
             }
         }
-        action
+        inside
     }
 
     /// The first action of the best plan from `seen`.
@@ -455,6 +568,7 @@ impl Controller for MpcController {
         serde_json::json!({
             "identified": self.model.is_some(),
             "identification": self.report,
+            "last_refit_latest_days": self.last_refit,
             "horizon_steps": self.config.horizon(),
             "stats": self.stats,
         })
@@ -509,13 +623,18 @@ impl Controller for MpcController {
                 _ => None,
             })
             .collect();
-        if self.model.is_none() {
+        let adapting = self.config.refit_every_days > 0.0;
+        if self.model.is_none() || adapting {
             self.record(&seen, &reported, site.hvac_energy_j);
-            self.elapsed_h += step_hours(&time, self.config.step_hours);
+        }
+        self.elapsed_h += step_hours(&time, self.config.step_hours);
+        if self.model.is_none() {
             if self.elapsed_h >= self.fit_at_h - 1e-9 && self.identify().is_err() {
                 self.stats.fit_failures += 1;
                 self.fit_at_h += 24.0;
             }
+        } else if adapting && self.elapsed_h >= self.refit_at_h - 1e-9 {
+            self.refit();
         }
         self.previous = usable.then(|| seen.clone());
         if self.model.is_none() {
@@ -535,7 +654,16 @@ impl Controller for MpcController {
             a | (usize::from(on) << i)
         });
         self.control(&seen, previous, &time);
-        decisions(self.last_action.unwrap_or(previous), n)
+        let mut action = self.last_action.unwrap_or(previous);
+        let horizon_h = self.config.horizon() as f64 * step_hours(&time, self.config.step_hours);
+        let quiet = !site.working_hours && !working_hours_ahead(&time, horizon_h);
+        if adapting && quiet {
+            let inverted = self.spells(self.config.control_excite_start_prob);
+            self.stats.excited_zone_steps += u64::from(inverted.count_ones());
+            action ^= inverted;
+            self.last_action = Some(action);
+        }
+        decisions(action, n)
     }
 }
 
@@ -558,6 +686,8 @@ mod tests {
         last_action: usize,
         energy_j: f64,
         step: u64,
+        /// From this step on, "summer": 20 °F warmer outdoors and 2 °F/h more gains.
+        summer_from: u64,
     }
 
     impl Office {
@@ -567,7 +697,12 @@ mod tests {
                 last_action: 0,
                 energy_j: 0.0,
                 step: 0,
+                summer_from: u64::MAX,
             }
+        }
+
+        fn summer(&self) -> bool {
+            self.step >= self.summer_from
         }
 
         fn time(&self) -> SimTime {
@@ -583,7 +718,10 @@ mod tests {
 
         fn outdoor_f(&self) -> f64 {
             let h = self.step as f64 * STEP_H;
-            55.0 + 12.0 * ((h - 9.0) / 24.0 * std::f64::consts::TAU).sin() + 3.0 * (h / 70.0).sin()
+            let season = if self.summer() { 20.0 } else { 0.0 };
+            55.0 + season
+                + 12.0 * ((h - 9.0) / 24.0 * std::f64::consts::TAU).sin()
+                + 3.0 * (h / 70.0).sin()
         }
 
         /// This step's inputs: site (with the previous step's energy) and zone states.
@@ -634,7 +772,8 @@ mod tests {
                     .filter_map(|j| before.get(*j))
                     .map(|tj| 0.3 * (tj - before[i]))
                     .sum();
-                let gains = (1.5 + 0.3 * i as f64) * w + 0.8;
+                let solar = if self.summer() { 2.0 } else { 0.0 };
+                let gains = (1.5 + 0.3 * i as f64) * w + 0.8 + solar;
                 let free = before[i] + STEP_H * ((o - before[i]) / tau + gains + neighbours);
                 let capacity = 1.2;
                 self.t_f[i] = free;
@@ -666,10 +805,19 @@ mod tests {
     fn run(
         steps: u64,
         from: u64,
+        policy: impl FnMut(&SiteObservation, &[ZoneState]) -> usize,
+    ) -> f64 {
+        run_on(Office::new(), steps, from, policy)
+    }
+
+    /// [`run`] on `office`.
+    fn run_on(
+        mut office: Office,
+        steps: u64,
+        from: u64,
         mut policy: impl FnMut(&SiteObservation, &[ZoneState]) -> usize,
     ) -> f64 {
         let reward = RewardConfig::default();
-        let mut office = Office::new();
         let mut loss = 0.0;
         for _ in 0..steps {
             let (site, zones) = office.observe();
@@ -742,12 +890,46 @@ mod tests {
         let stats = mpc.stats();
         assert_eq!(stats.bad_steps, 0);
         assert_eq!(stats.skipped_samples, 0);
-        assert_eq!(
-            stats.samples,
-            identification - 1,
-            "the first step closes none"
-        );
+        assert_eq!(stats.samples, steps - 1, "the first step closes none");
+        assert!(stats.refits + stats.refits_dropped >= 2, "{stats:?}");
         assert!(stats.last_evaluations > 64);
+    }
+
+    #[test]
+    fn re_identification_follows_the_season() {
+        // Identified over five "winter" days, then summer from day 7 for ten days; the loss
+        // of the last five days with and without re-identification.
+        let (identification, summer) = (5 * STEPS_PER_DAY, 7 * STEPS_PER_DAY);
+        let steps = summer + 10 * STEPS_PER_DAY;
+        let season = |refit_every_days: f64| {
+            let config = MpcConfig {
+                refit_every_days,
+                refit_window_days: 4.0,
+                ..short_identification(Features::Thermostat)
+            };
+            let mut mpc = MpcController::new(config).unwrap();
+            let office = Office {
+                summer_from: summer,
+                ..Office::new()
+            };
+            let loss = run_on(office, steps, steps - 5 * STEPS_PER_DAY, |site, zones| {
+                action_of(&mpc.decide(&StepInputs { site, zones }))
+            });
+            (loss, mpc.stats())
+        };
+        let ((adapted, stats), (frozen, frozen_stats)) = (season(1.0), season(0.0));
+        eprintln!("summer loss: re-identified {adapted:.0} ({stats:?}), frozen {frozen:.0}");
+        assert!(stats.refits >= 3, "{stats:?}");
+        assert_eq!(frozen_stats.refits + frozen_stats.refits_dropped, 0);
+        assert_eq!(
+            frozen_stats.samples,
+            identification - 1,
+            "frozen: stops recording"
+        );
+        assert!(
+            adapted < 0.9 * frozen,
+            "re-identified {adapted:.0} vs frozen {frozen:.0}"
+        );
     }
 
     #[test]
@@ -822,6 +1004,13 @@ mod tests {
         .err()
         .unwrap();
         assert!(err.to_string().contains("holdout_days"), "{err}");
+        let err = MpcController::new(MpcConfig {
+            refit_window_days: 1.0,
+            ..MpcConfig::default()
+        })
+        .err()
+        .unwrap();
+        assert!(err.to_string().contains("refit_window_days"), "{err}");
         assert!(serde_json::from_str::<MpcConfig>(r#"{"blocks": [2, 10], "seed": 3}"#).is_ok());
         assert!(serde_json::from_str::<MpcConfig>(r#"{"horizon": 12}"#).is_err());
     }

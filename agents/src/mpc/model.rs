@@ -42,6 +42,20 @@ pub enum Features {
     Linear,
 }
 
+/// How the step-energy model's zone terms (q, r, s) are fitted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EnergyTerms {
+    /// One value of each shared by every zone (fitted on the sums over zones): the one
+    /// building meter cannot tell apart zones that switch together, and per-zone values
+    /// fitted on the closed loop's data wandered to 0 for some zones, which the search then
+    /// kept ON for free.
+    #[default]
+    Shared,
+    /// Each zone its own (identifiable only while the zones switch independently).
+    PerZone,
+}
+
 /// One zone's temperature model (see the module doc for the symbols).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -210,8 +224,19 @@ impl ThermalModel {
         energy
     }
 
-    /// Fits a model to `samples` (all of one zone count) with ridge factor `ridge`.
+    /// Fits a model to `samples` (all of one zone count) with ridge factor `ridge`, each
+    /// zone's energy terms its own.
     pub fn fit(samples: &[Sample], features: Features, ridge: f64) -> Result<Self, MpcError> {
+        Self::fit_with(samples, features, EnergyTerms::PerZone, ridge)
+    }
+
+    /// [`ThermalModel::fit`] with the energy's zone terms fitted as `terms` says.
+    pub fn fit_with(
+        samples: &[Sample],
+        features: Features,
+        terms: EnergyTerms,
+        ridge: f64,
+    ) -> Result<Self, MpcError> {
         let n = samples.first().map_or(0, |s| s.temperatures_f.len());
         if n == 0 || n > MAX_ZONES {
             return Err(MpcError::NotEnoughData(format!(
@@ -322,30 +347,37 @@ impl ThermalModel {
         } else {
             1
         };
+        let groups = if terms == EnergyTerms::Shared { 1 } else { n };
         let rows: Vec<Vec<f64>> = samples
             .iter()
             .map(|s| {
                 let mut r = vec![s.outdoor_f, w(s)];
+                r.resize(2 + per_zone * groups, 0.0);
                 for i in 0..n {
                     let ai = a(s, i);
-                    r.push(ai);
+                    let at = 2 + per_zone * (i % groups);
+                    r[at] += ai;
                     if per_zone == 3 {
                         let z = &model.zones[i];
                         let (below, above) = hinges(free(&model, s, i), z.heat_cap_f, z.cool_cap_f);
-                        r.extend([ai * below, ai * above]);
+                        r[at + 1] += ai * below;
+                        r[at + 2] += ai * above;
                     }
                 }
                 r
             })
             .collect();
         let energies: Vec<f64> = samples.iter().map(|s| s.energy_j).collect();
-        let fit =
-            ridge_fit(&rows, &energies, ridge).map_err(|e| e.context("step energy".into()))?;
+        // A zone's ON never lowers the building's energy by itself; with the zones switching
+        // together an unconstrained fit can say so, and the search then keeps them ON.
+        let fit = nonnegative_ridge_fit(rows, &energies, ridge, 2..2 + per_zone * groups)
+            .map_err(|e| e.context("step energy".into()))?;
         let e = &mut model.energy;
         (e.intercept, e.outdoor, e.working) =
             (fit.intercept, fit.coefficients[0], fit.coefficients[1]);
         for i in 0..n {
-            let c = &fit.coefficients[2 + per_zone * i..2 + per_zone * (i + 1)];
+            let g = i % groups;
+            let c = &fit.coefficients[2 + per_zone * g..2 + per_zone * (g + 1)];
             e.on[i] = c[0];
             if per_zone == 3 {
                 (e.heat[i], e.cool[i]) = (c[1], c[2]);
@@ -484,6 +516,28 @@ pub fn ridge_fit(rows: &[Vec<f64>], y: &[f64], lambda: f64) -> Result<Fit, MpcEr
     })
 }
 
+/// [`ridge_fit`] with the coefficients of `columns` held ≥ 0 (an active set: the most
+/// negative one is dropped, fixed at 0, and the rest refitted, until none is negative).
+pub fn nonnegative_ridge_fit(
+    mut rows: Vec<Vec<f64>>,
+    y: &[f64],
+    lambda: f64,
+    columns: std::ops::Range<usize>,
+) -> Result<Fit, MpcError> {
+    loop {
+        let fit = ridge_fit(&rows, y, lambda)?;
+        let worst = columns
+            .clone()
+            .filter(|&j| fit.coefficients.get(j).is_some_and(|c| *c < 0.0))
+            .min_by(|&a, &b| fit.coefficients[a].total_cmp(&fit.coefficients[b]));
+        let Some(j) = worst else { return Ok(fit) };
+        // A constant column is left out of the fit: its coefficient is 0.
+        for r in &mut rows {
+            r[j] = 0.0;
+        }
+    }
+}
+
 /// Solves A·x = b in place for a symmetric positive-definite `q × q` matrix `a` (row-major):
 /// `a` becomes its Cholesky factor L (lower triangle), `b` becomes x.
 pub fn cholesky_solve(a: &mut [f64], q: usize, b: &mut [f64]) -> Result<(), MpcError> {
@@ -538,6 +592,30 @@ mod tests {
         }
         let mut singular = vec![1.0, 1.0, 1.0, 1.0];
         assert!(cholesky_solve(&mut singular, 2, &mut [1.0, 1.0]).is_err());
+    }
+
+    #[test]
+    fn the_nonnegative_fit_drops_negative_columns_only() {
+        // y = 5 − x0 + 2·x1 + 3·x2 on a grid; x0 and x1 constrained, x2 free.
+        let rows: Vec<Vec<f64>> = (0..60)
+            .map(|k| vec![(k % 5) as f64, (k % 7) as f64, -((k % 3) as f64)])
+            .collect();
+        let y: Vec<f64> = rows
+            .iter()
+            .map(|r| 5.0 - r[0] + 2.0 * r[1] + 3.0 * r[2])
+            .collect();
+        let free = ridge_fit(&rows, &y, 0.0).unwrap();
+        assert!((free.coefficients[0] + 1.0).abs() < 1e-9, "{free:?}");
+        let held = nonnegative_ridge_fit(rows.clone(), &y, 0.0, 0..2).unwrap();
+        assert_eq!(held.coefficients[0], 0.0, "{held:?}");
+        assert!((held.coefficients[1] - 2.0).abs() < 0.05, "{held:?}");
+        assert!((held.coefficients[2] - 3.0).abs() < 0.05, "{held:?}");
+        // Nothing negative: the same as the plain fit.
+        let y2: Vec<f64> = rows.iter().map(|r| 1.0 + r[0] + r[1] - r[2]).collect();
+        assert_eq!(
+            nonnegative_ridge_fit(rows.clone(), &y2, 0.0, 0..2).unwrap(),
+            ridge_fit(&rows, &y2, 0.0).unwrap()
+        );
     }
 
     #[test]
@@ -683,6 +761,30 @@ mod tests {
         let errors = prediction_errors(&fitted, &samples);
         assert!(errors.temperature_rmse_f < 0.007, "{errors:?}");
         assert!(errors.energy_relative_error < 0.002, "{errors:?}");
+    }
+
+    #[test]
+    fn shared_energy_terms_recover_zones_that_cost_the_same() {
+        let mut truth = known(Features::Thermostat);
+        truth.energy.on = vec![2e5; 3];
+        truth.energy.heat = vec![3e5; 3];
+        truth.energy.cool = vec![2.5e5; 3];
+        let samples = synthetic(3, 4000, 4, |t, o, w, a, next| truth.step(t, o, w, a, next));
+        let shared =
+            ThermalModel::fit_with(&samples, Features::Thermostat, EnergyTerms::Shared, 1e-9)
+                .unwrap();
+        assert_recovers(&truth, &shared);
+        // Zones that differ: one shared value each, between the zones' own.
+        let truth = known(Features::Thermostat);
+        let samples = synthetic(3, 4000, 5, |t, o, w, a, next| truth.step(t, o, w, a, next));
+        let shared =
+            ThermalModel::fit_with(&samples, Features::Thermostat, EnergyTerms::Shared, 1e-9)
+                .unwrap();
+        let q = &shared.energy.on;
+        assert!(
+            q.iter().all(|x| *x == q[0]) && (1e5..3e5).contains(&q[0]),
+            "{q:?}"
+        );
     }
 
     #[test]
