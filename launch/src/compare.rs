@@ -86,6 +86,18 @@ impl Spread {
             format!("{:.digits$}", self.mean, digits = digits)
         }
     }
+
+    /// [`Spread::show`] of a count: whole numbers with thousands separators.
+    fn show_count(&self) -> String {
+        use crate::output::thousands;
+        if !self.mean.is_finite() {
+            "-".into()
+        } else if self.half_range > 0.0 {
+            format!("{} ± {}", thousands(self.mean), thousands(self.half_range))
+        } else {
+            thousands(self.mean)
+        }
+    }
 }
 
 /// One row of our table.
@@ -307,7 +319,7 @@ fn write_outputs(out: &Path, template: &SwarmFile, rows: &[Row]) -> Result<()> {
             r.violation_pct.show(2),
             r.violation_relaxed_pct.show(2),
             r.humidity_violation_pct.show(2),
-            r.signal_changes.show(0),
+            r.signal_changes.show_count(),
             r.epoch_minutes.show(2),
             r.epochs,
             r.convergence_minutes.show(2),
@@ -376,6 +388,11 @@ mod tests {
         assert_eq!(s.show(1), "32.0 ± 2.0");
         assert_eq!(Spread::of([5.0]).show(2), "5.00");
         assert_eq!(Spread::of([]).show(2), "-");
+        assert_eq!(
+            Spread::of([30_000.0, 32_000.0]).show_count(),
+            "31,000 ± 1,000"
+        );
+        assert_eq!(Spread::of([9776.0]).show_count(), "9,776");
     }
 
     fn epoch(reward: f64, seconds: f64) -> RunFigures {
