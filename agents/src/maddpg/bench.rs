@@ -7,13 +7,13 @@
 
 use std::time::Instant;
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use super::learner::MaddpgLearner;
 use super::observation::OBS_DIM;
-use super::replay::JointTransition;
+use super::replay::random_transitions;
 use super::{DqnError, MaddpgConfig, Result};
 
 /// What [`measure`] found.
@@ -39,19 +39,11 @@ pub fn measure(steps: u32) -> Result<MaddpgTimings> {
         MaddpgLearner::new(config.clone())?,
         MaddpgLearner::new(config.clone())?,
     );
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
-    for _ in 0..1000 {
-        let t = JointTransition {
-            observations: (0..zones * OBS_DIM).map(|_| rng.random()).collect(),
-            actions: (0..zones).map(|_| rng.random()).collect(),
-            rewards: (0..zones).map(|_| rng.random::<f32>() - 0.5).collect(),
-            next_observations: (0..zones * OBS_DIM).map(|_| rng.random()).collect(),
-            terminal: false,
-            truncated: false,
-        };
+    for t in random_transitions(1000, zones, 1) {
         ours.observe(&t)?;
         reference.observe(&t)?;
     }
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
     let batch = ours
         .replay()
         .sample(config.batch_size, &mut rng)

@@ -458,6 +458,7 @@ impl MaddpgLearner {
 mod tests {
     use super::*;
     use crate::maddpg::observation::critic_input_dim;
+    use crate::maddpg::replay::random_transitions;
 
     fn small(zones: usize, seed: u64) -> MaddpgConfig {
         MaddpgConfig {
@@ -469,20 +470,6 @@ mod tests {
             seed,
             ..MaddpgConfig::default()
         }
-    }
-
-    fn random_transitions(n: usize, zones: usize, seed: u64) -> Vec<JointTransition> {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        (0..n)
-            .map(|_| JointTransition {
-                observations: (0..zones * OBS_DIM).map(|_| rng.random()).collect(),
-                actions: (0..zones).map(|_| rng.random()).collect(),
-                rewards: (0..zones).map(|_| rng.random::<f32>() - 0.5).collect(),
-                next_observations: (0..zones * OBS_DIM).map(|_| rng.random()).collect(),
-                terminal: false,
-                truncated: false,
-            })
-            .collect()
     }
 
     #[test]

@@ -192,6 +192,24 @@ impl JointReplay {
     }
 }
 
+/// `n` joint transitions of `zones` zones with uniform random values (rewards in ±0.5),
+/// seeded: the benchmark's and the tests' filler.
+pub fn random_transitions(n: usize, zones: usize, seed: u64) -> Vec<JointTransition> {
+    use rand::SeedableRng;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let obs = OBS_DIM;
+    (0..n)
+        .map(|_| JointTransition {
+            observations: (0..zones * obs).map(|_| rng.random()).collect(),
+            actions: (0..zones).map(|_| rng.random()).collect(),
+            rewards: (0..zones).map(|_| rng.random::<f32>() - 0.5).collect(),
+            next_observations: (0..zones * obs).map(|_| rng.random()).collect(),
+            terminal: false,
+            truncated: false,
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
