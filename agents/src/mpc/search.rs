@@ -12,8 +12,8 @@
 //! and left out (L_H = 0 in the plan).
 //!
 //! **Search (move blocking + coordinate descent).** The horizon is split into blocks (default
-//! 1 + 2 + 3 + 6 = 12 steps), each holding one joint action. Starting from "hold the current
-//! policies", each sweep (1) enumerates all 2^n joint actions of the first block, the later
+//! 1 + 2 + 3 + 6 = 12 steps), each holding one joint action. Starting from the best plan that
+//! holds one joint action over the whole horizon (all 2^n tried), each sweep (1) enumerates all 2^n joint actions of the first block, the later
 //! blocks fixed, and keeps the best; (2) tries flipping each zone's policy in each later
 //! block in turn, keeping a flip when it lowers the cost. Sweeps repeat until one changes
 //! nothing (at most `max_sweeps`). With one block the search is exhaustive over plans that
@@ -94,11 +94,23 @@ pub fn plan_cost(problem: &Problem, blocks: &[usize], actions: &[usize]) -> f64 
 /// The move-blocked search of the module doc. `blocks` must sum to the forecast's length.
 pub fn search(problem: &Problem, blocks: &[usize], max_sweeps: u32) -> Plan {
     let n = problem.temperatures_f.len();
+    // Ties keep what is held: only a real improvement moves the plan.
+    let better = |c: f64, best: f64| c < best - 1e-9 * (1.0 + best.abs());
+    // Start from the best plan that holds one action over the whole horizon (all 2^n of
+    // them, "hold the current policies" first). Started from holding alone, the sweeps move
+    // a switch one block earlier each, and a switch worth making now never reached the
+    // first block within max_sweeps: the MPC kept every zone ON through summer weekends.
     let mut actions = vec![problem.previous; blocks.len()];
     let mut cost = plan_cost(problem, blocks, &actions);
     let mut evaluations = 1;
-    // Ties keep what is held: only a real improvement moves the plan.
-    let better = |c: f64, best: f64| c < best - 1e-9 * (1.0 + best.abs());
+    for a in (0..1usize << n).filter(|a| *a != problem.previous) {
+        let held = vec![a; blocks.len()];
+        let c = plan_cost(problem, blocks, &held);
+        evaluations += 1;
+        if better(c, cost) {
+            (cost, actions) = (c, held);
+        }
+    }
     for _ in 0..max_sweeps {
         let mut changed = false;
         let held = actions[0];
@@ -251,6 +263,39 @@ mod tests {
         let found = search(&problem, &[horizon], 5);
         assert_eq!(found.actions, vec![0b11]);
         assert!((found.cost - best_cost).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_switch_worth_making_now_is_made_now() {
+        // One zone ON, nobody at work, ON costing 0.4 of loss a step: switching OFF now
+        // (η_S = 1) beats every later switch. The default blocks and sweeps must find it; a
+        // search from "hold" alone moved the switch one block earlier a sweep and applied ON.
+        let reward = RewardConfig::default();
+        let mut model = two_zones(0.08 * reward.energy_reference_j, 0.0);
+        model.zones.truncate(1);
+        model.zones[0].zones.truncate(1);
+        model.zones[0].intercept = 0.0;
+        for v in [
+            &mut model.energy.on,
+            &mut model.energy.heat,
+            &mut model.energy.cool,
+        ] {
+            v.truncate(1);
+        }
+        let (outdoor, working) = (vec![50.0; 12], vec![false; 13]);
+        let problem = Problem {
+            model: &model,
+            reward: &reward,
+            temperatures_f: &[72.5],
+            previous: 1,
+            outdoor_f: &outdoor,
+            working: &working,
+        };
+        let (best, best_cost) = brute_force(&problem, 12);
+        assert_eq!(best, vec![0; 12]);
+        let found = search(&problem, &[1, 2, 3, 6], 3);
+        assert_eq!(found.actions, vec![0; 4], "{found:?}");
+        assert!((found.cost - best_cost).abs() < 1e-9);
     }
 
     #[test]
