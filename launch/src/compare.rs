@@ -207,16 +207,13 @@ pub fn run(args: CompareArgs) -> Result<()> {
         match kind.as_str() {
             "schedule" => {
                 let base = RunFigures::read(&baseline_dir, Some(baseline_mj), f64::NAN)?;
-                let seconds = train::read_json(&baseline_dir.join("plant.json"))
-                    .ok()
-                    .and_then(|p| p["seconds"].as_f64())
-                    .unwrap_or(f64::NAN);
+                let seconds = run_seconds(&baseline_dir);
                 rows.push(row(kind, 0, vec![base], vec![seconds], vec![]));
             }
             "pid" => {
                 let dir = out.join("pid");
                 let seconds = if dir.join("summary.json").exists() {
-                    f64::NAN
+                    run_seconds(&dir)
                 } else {
                     train::launch(&with_kind("pid"), &dir, &args.run)?
                 };
@@ -248,6 +245,14 @@ pub fn run(args: CompareArgs) -> Result<()> {
         }
     }
     write_outputs(&out, &template, &rows)
+}
+
+/// The wall time a finished run's plant recorded (`plant.json`), NaN if it has none.
+fn run_seconds(dir: &Path) -> f64 {
+    train::read_json(&dir.join("plant.json"))
+        .ok()
+        .and_then(|p| p["seconds"].as_f64())
+        .unwrap_or(f64::NAN)
 }
 
 /// The paper's table (Wang et al., comparison of methods): saving %, temperature violation
