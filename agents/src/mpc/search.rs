@@ -179,6 +179,22 @@ mod tests {
         }
     }
 
+    /// One zone of [`two_zones`] that does not drift, ON costing `on_j` a step.
+    fn one_zone(on_j: f64) -> ThermalModel {
+        let mut model = two_zones(on_j, 0.0);
+        model.zones.truncate(1);
+        model.zones[0].zones.truncate(1);
+        model.zones[0].intercept = 0.0;
+        for v in [
+            &mut model.energy.on,
+            &mut model.energy.heat,
+            &mut model.energy.cool,
+        ] {
+            v.truncate(1);
+        }
+        model
+    }
+
     /// The best per-step plan by brute force over all (2^n)^H sequences.
     fn brute_force(problem: &Problem, horizon: usize) -> (Vec<usize>, f64) {
         let n = problem.temperatures_f.len();
@@ -271,17 +287,7 @@ mod tests {
         // (η_S = 1) beats every later switch. The default blocks and sweeps must find it; a
         // search from "hold" alone moved the switch one block earlier a sweep and applied ON.
         let reward = RewardConfig::default();
-        let mut model = two_zones(0.08 * reward.energy_reference_j, 0.0);
-        model.zones.truncate(1);
-        model.zones[0].zones.truncate(1);
-        model.zones[0].intercept = 0.0;
-        for v in [
-            &mut model.energy.on,
-            &mut model.energy.heat,
-            &mut model.energy.cool,
-        ] {
-            v.truncate(1);
-        }
+        let model = one_zone(0.08 * reward.energy_reference_j);
         let (outdoor, working) = (vec![50.0; 12], vec![false; 13]);
         let problem = Problem {
             model: &model,
@@ -304,17 +310,7 @@ mod tests {
         // loss in energy, less than η_S = 1 for the switch, so the zone is held ON; with no
         // switching cost it is switched off.
         let reward = RewardConfig::default();
-        let mut model = two_zones(0.01 * reward.energy_reference_j, 0.0);
-        model.zones.truncate(1);
-        model.zones[0].zones.truncate(1);
-        model.zones[0].intercept = 0.0;
-        for v in [
-            &mut model.energy.on,
-            &mut model.energy.heat,
-            &mut model.energy.cool,
-        ] {
-            v.truncate(1);
-        }
+        let model = one_zone(0.01 * reward.energy_reference_j);
         let outdoor = vec![50.0; 6];
         let working = vec![false; 7];
         let problem = Problem {
