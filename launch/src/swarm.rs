@@ -422,7 +422,12 @@ impl SwarmFile {
         if c.kind == "mpc" && c.checkpoint.is_none() {
             // A run shorter than the identification would end with no model to save.
             let days = self.scenario.run_period.days();
-            let identify = c.mpc.clone().unwrap_or_default().identification_days;
+            let identify = c
+                .mpc
+                .as_ref()
+                .map_or(vavswarm_agents::mpc::DEFAULT_IDENTIFICATION_DAYS, |m| {
+                    m.identification_days
+                });
             if identify >= f64::from(days) {
                 bail!(
                     "controller.mpc.identification_days: {identify} days of identification do not fit in the run period of {days} day(s) ({} to {}); shorten it (and holdout_days) or lengthen scenario.run_period",

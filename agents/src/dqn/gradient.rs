@@ -193,7 +193,7 @@ pub fn td_loss_gradients(
 
 /// What a backward pass is asked for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Want {
+enum Want {
     /// Every variable's gradient (a network being trained).
     Weights,
     /// Only the input's gradient (a network that passes a gradient through, as MADDPG's
@@ -201,18 +201,34 @@ pub enum Want {
     Input,
 }
 
-/// Back-propagates `d_outputs`, the loss's gradient of every output of the forward pass
-/// `act` (`batch × outputs`, row-major), through `net`. Returns the variables' gradients in
-/// [`QNetwork::vars`] order (for [`Want::Weights`]) or the input's (`batch × input`, for
-/// [`Want::Input`]).
-pub fn backward(
+/// The gradient of every variable of `net`, in [`QNetwork::vars`] order, for `d_outputs`,
+/// the loss's gradient of every output of the forward pass `act` (`batch × outputs`,
+/// row-major).
+pub fn weight_gradients(
+    net: &QNetwork,
+    act: &Activations,
+    d_outputs: &[f32],
+) -> Result<Vec<Vec<f32>>> {
+    let mut grads = vec![Vec::new(); net.vars().len()];
+    dense_backward(net, act, d_outputs, Want::Weights, &mut grads)?;
+    Ok(grads)
+}
+
+/// The gradient of the input (`batch × input`) for `d_outputs` as in [`weight_gradients`],
+/// without the weight products: a network that only passes a gradient on, as MADDPG's
+/// critic does to its actor.
+pub fn input_gradient(net: &QNetwork, act: &Activations, d_outputs: &[f32]) -> Result<Vec<f32>> {
+    dense_backward(net, act, d_outputs, Want::Input, &mut [])
+}
+
+fn dense_backward(
     net: &QNetwork,
     act: &Activations,
     d_outputs: &[f32],
     want: Want,
-) -> Result<Vec<Vec<f32>>> {
+    grads: &mut [Vec<f32>],
+) -> Result<Vec<f32>> {
     let sizes = net.sizes();
-    let layers = sizes.len() - 1;
     if act.layers.len() != sizes.len() || d_outputs.len() != act.q_values().len() {
         return Err(DqnError::Input(format!(
             "{} output gradients for a forward pass of {} outputs through {} layers",
@@ -221,12 +237,7 @@ pub fn backward(
             act.layers.len()
         )));
     }
-    let mut grads = vec![Vec::new(); 2 * layers];
-    let input = backward_from(net, act, d_outputs.to_vec(), layers - 1, want, &mut grads)?;
-    Ok(match want {
-        Want::Weights => grads,
-        Want::Input => vec![input],
-    })
+    backward_from(net, act, d_outputs.to_vec(), sizes.len() - 2, want, grads)
 }
 
 /// Layers `top` down to 0: `dz` is the loss's gradient of layer `top`'s output before its
@@ -375,7 +386,7 @@ mod tests {
         case_with(&[5, 7, 3], 9, 1, 7, TdLoss::Huber { delta: 2.5 });
     }
 
-    /// `backward` against autograd on loss = Σ outputs ⊙ G, whose output gradient is G.
+    /// The dense backward against autograd on loss = Σ outputs ⊙ G, whose output gradient is G.
     fn dense_case(sizes: &[usize], batch: usize, seed: u64) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let net = QNetwork::new(sizes, &mut rng).unwrap();
@@ -393,8 +404,8 @@ mod tests {
             .unwrap();
         let reference = loss.backward().unwrap();
         let act = forward(&net, &states, batch).unwrap();
-        let weights = backward(&net, &act, &g, Want::Weights).unwrap();
-        let input = backward(&net, &act, &g, Want::Input).unwrap();
+        let weights = weight_gradients(&net, &act, &g).unwrap();
+        let input = vec![input_gradient(&net, &act, &g).unwrap()];
         let mut expected: Vec<Vec<f32>> = net
             .vars()
             .iter()
@@ -410,7 +421,8 @@ mod tests {
                 assert!((a - r).abs() <= 1e-4 * scale, "gradient {i}: {a} vs {r}");
             }
         }
-        assert!(backward(&net, &act, &g[1..], Want::Input).is_err());
+        assert!(input_gradient(&net, &act, &g[1..]).is_err());
+        assert!(weight_gradients(&net, &act, &g[1..]).is_err());
     }
 
     #[test]

@@ -30,7 +30,7 @@ use super::observation::{
 use super::replay::{JointBatch, JointReplay, JointTransition};
 use super::{DqnError, MaddpgConfig, Result};
 use crate::dqn::adam::{Adam, blend_into};
-use crate::dqn::gradient::{TdLoss, Want, backward, forward, td_loss_gradients};
+use crate::dqn::gradient::{TdLoss, forward, input_gradient, td_loss_gradients, weight_gradients};
 use crate::dqn::learner::{LearnerConfig, td_targets};
 use crate::dqn::network::{QNetwork, parameter_count};
 
@@ -395,14 +395,14 @@ impl MaddpgLearner {
             // Actor loss −mean Q_i + reg·mean(ℓ²): dL/dQ = −1/b for every row, back through
             // the critic to a_i's columns, through the straight-through softmax to ℓ.
             let d_q = vec![-1.0 / b as f32; b];
-            let d_joint = backward(&agent.critic, &critic, &d_q, Want::Input)?.remove(0);
+            let d_joint = input_gradient(&agent.critic, &critic, &d_q)?;
             let d_soft = columns(&d_joint, critic_width, a_i, ACTION_DIM);
             let mut d_logits = gumbel_softmax_backward(&soft, &d_soft, c.gumbel_temperature);
             let reg = c.actor_logit_reg as f32 / logits.len() as f32;
             for (d, l) in d_logits.iter_mut().zip(logits) {
                 *d += 2.0 * reg * l;
             }
-            let grads = backward(&agent.actor, &actor, &d_logits, Want::Weights)?;
+            let grads = weight_gradients(&agent.actor, &actor, &d_logits)?;
             agent
                 .actor_adam
                 .step_flat(&grads, &self.actor_adam_config)?;

@@ -245,7 +245,7 @@ pub struct MpcStats {
     pub last_evaluations: u32,
     /// Re-identifications that replaced the model.
     pub refits: u64,
-    /// Re-identifications that predicted the latest days worse and were dropped.
+    /// Re-identifications dropped: the fit failed, or it predicted the latest days worse.
     pub refits_dropped: u64,
 }
 
@@ -338,14 +338,7 @@ impl MpcController {
     /// Fits on the samples: reports the held-out errors, then refits on all of them.
     fn identify(&mut self) -> Result<(), MpcError> {
         let c = &self.config;
-        let split_h = self.elapsed_h - c.holdout_days * 24.0;
-        let (training, held_out): (Vec<Sample>, Vec<Sample>) = {
-            let (a, b): (Vec<_>, Vec<_>) = self.samples.iter().partition(|(h, _)| *h <= split_h);
-            (
-                a.into_iter().map(|(_, s)| s.clone()).collect(),
-                b.into_iter().map(|(_, s)| s.clone()).collect(),
-            )
-        };
+        let (training, held_out) = self.split_samples(self.elapsed_h - c.holdout_days * 24.0);
         let reported = ThermalModel::fit_with(&training, c.features, c.energy_terms, c.ridge)?;
         let all: Vec<Sample> = training
             .into_iter()
@@ -366,6 +359,14 @@ impl MpcController {
         Ok(())
     }
 
+    /// The stored samples completed up to `split_h` and those after it.
+    fn split_samples(&self, split_h: f64) -> (Vec<Sample>, Vec<Sample>) {
+        let (before, after): (Vec<_>, Vec<_>) =
+            self.samples.iter().partition(|(h, _)| *h <= split_h);
+        let strip = |v: Vec<&(f64, Sample)>| v.into_iter().map(|(_, s)| s.clone()).collect();
+        (strip(before), strip(after))
+    }
+
     /// Re-identification on the recent window: a model fitted on all of it but its last
     /// `refit_every_days` replaces the current one if it predicts those days at least as
     /// well (one-step temperature error over persistence's, plus the relative energy
@@ -376,14 +377,7 @@ impl MpcController {
         self.refit_at_h = self.elapsed_h + c.refit_every_days * 24.0;
         let oldest = self.elapsed_h - c.refit_window_days * 24.0;
         self.samples.retain(|(h, _)| *h > oldest);
-        let split = self.elapsed_h - c.refit_every_days * 24.0;
-        let (older, latest): (Vec<Sample>, Vec<Sample>) = {
-            let (a, b): (Vec<_>, Vec<_>) = self.samples.iter().partition(|(h, _)| *h <= split);
-            (
-                a.into_iter().map(|(_, s)| s.clone()).collect(),
-                b.into_iter().map(|(_, s)| s.clone()).collect(),
-            )
-        };
+        let (older, latest) = self.split_samples(self.elapsed_h - c.refit_every_days * 24.0);
         let Some(current) = &self.model else { return };
         let score = |e: &PredictionErrors| {
             e.temperature_rmse_f / e.persistence_rmse_f.max(1e-9) + e.energy_relative_error

@@ -47,9 +47,9 @@ pub enum Features {
 #[serde(rename_all = "snake_case")]
 pub enum EnergyTerms {
     /// One value of each shared by every zone (fitted on the sums over zones): the one
-    /// building meter cannot tell apart zones that switch together, and per-zone values
-    /// fitted on the closed loop's data wandered to 0 for some zones, which the search then
-    /// kept ON for free.
+    /// building meter cannot tell apart zones that switch together. Per-zone values fitted
+    /// on a closed-loop year came out negative for two of the six zones, and the year
+    /// controlled with them saved 20.1 % against 24.5 % shared (README, the MPC).
     #[default]
     Shared,
     /// Each zone its own (identifiable only while the zones switch independently).
@@ -369,7 +369,7 @@ impl ThermalModel {
             .collect();
         let energies: Vec<f64> = samples.iter().map(|s| s.energy_j).collect();
         // A zone's ON never lowers the building's energy by itself; with the zones switching
-        // together an unconstrained fit can say so, and the search then keeps them ON.
+        // together an unconstrained fit can say it does, and the search would believe it.
         let fit = nonnegative_ridge_fit(rows, &energies, ridge, 2..2 + per_zone * groups)
             .map_err(|e| e.context("step energy".into()))?;
         let e = &mut model.energy;

@@ -13,12 +13,12 @@
 //!
 //! **Search (move blocking + coordinate descent).** The horizon is split into blocks (default
 //! 1 + 2 + 3 + 6 = 12 steps), each holding one joint action. Starting from the best plan that
-//! holds one joint action over the whole horizon (all 2^n tried), each sweep (1) enumerates all 2^n joint actions of the first block, the later
-//! blocks fixed, and keeps the best; (2) tries flipping each zone's policy in each later
-//! block in turn, keeping a flip when it lowers the cost. Sweeps repeat until one changes
-//! nothing (at most `max_sweeps`). With one block the search is exhaustive over plans that
-//! hold one action; with more it is a local search in the later blocks, exhaustive in the
-//! first. Only the first block's action is applied (receding horizon).
+//! holds one joint action over the whole horizon (all 2^n tried), each sweep (1) enumerates
+//! all 2^n joint actions of the first block, the later blocks fixed, and keeps the best;
+//! (2) tries flipping each zone's policy in each later block in turn, keeping a flip when it
+//! lowers the cost. Sweeps repeat until one changes nothing (at most `max_sweeps`). With one
+//! block the search is exhaustive over plans that hold one action; with more it is a local
+//! search in the later blocks, exhaustive in the first. Only the first block's action is applied (receding horizon).
 
 use super::model::{MAX_ZONES, ThermalModel};
 use crate::dqn::reward::{RewardConfig, energy_loss, smoothness_loss, temperature_loss};
