@@ -12,7 +12,6 @@
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, Sender, channel};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
@@ -20,6 +19,7 @@ use anyhow::{Result, anyhow};
 use indicatif::ProgressBar;
 use vavswarm_agents::controller::{Controller, StepInputs, ZoneDecision, commands};
 use vavswarm_agents::zone::ZoneAgent;
+use vavswarm_plant::energyplus::handoff::Handoff;
 use vavswarm_plant::energyplus::{self, Decision, Engine, Observation, Setpoints, ZoneInfo};
 use vavswarm_proto::v1::{SiteObservation, StepRecord, ZoneState};
 
@@ -39,31 +39,43 @@ struct Ask {
 pub type Finished = (Box<dyn Controller>, Vec<f64>, Vec<f64>);
 
 /// The controller on its own thread: it answers an [`Ask`] at once, then runs its
-/// `after_decision` (learning) while the plant simulates; the next ask waits for it.
+/// `after_decision` (learning) while the plant simulates; the next ask waits for it. Both
+/// directions are spinning hand-offs: sleeping on each one cost 0.5 ms a step here.
 struct ControllerThread {
     /// The controller's name, which its commands carry.
     name: String,
-    asks: Sender<Ask>,
-    answers: Receiver<Vec<ZoneDecision>>,
+    /// Closed when dropped: the thread then ends, also when the run stops on an error.
+    asks: CloseOnDrop<Ask>,
+    answers: Arc<Handoff<Vec<ZoneDecision>>>,
     handle: JoinHandle<Finished>,
+}
+
+/// Closes a hand-off when dropped, so the other side stops waiting even if this one panics.
+struct CloseOnDrop<T>(Arc<Handoff<T>>);
+
+impl<T> Drop for CloseOnDrop<T> {
+    fn drop(&mut self) {
+        self.0.close();
+    }
 }
 
 impl ControllerThread {
     fn start(mut controller: Box<dyn Controller>) -> Self {
         let name = controller.name().to_string();
-        let (asks, ask_rx) = channel::<Ask>();
-        let (answer_tx, answers) = channel();
+        let asks = Arc::new(Handoff::<Ask>::default());
+        let answers = Arc::new(Handoff::<Vec<ZoneDecision>>::default());
+        let (ask_rx, answer_tx) = (asks.clone(), CloseOnDrop(answers.clone()));
         let handle = std::thread::spawn(move || {
             controller.start_episode(EPISODE);
             let (mut decide_us, mut learn_us) = (Vec::new(), Vec::new());
-            for ask in ask_rx {
+            while let Some(ask) = ask_rx.recv() {
                 let started = Instant::now();
                 let decisions = controller.decide(&StepInputs {
                     site: &ask.site,
                     zones: &ask.states,
                 });
                 let decided = Instant::now();
-                if answer_tx.send(decisions).is_err() {
+                if answer_tx.0.send(decisions).is_err() {
                     break;
                 }
                 controller.after_decision();
@@ -74,7 +86,7 @@ impl ControllerThread {
         });
         ControllerThread {
             name,
-            asks,
+            asks: CloseOnDrop(asks),
             answers,
             handle,
         }
@@ -129,6 +141,7 @@ impl DirectRun {
             let head = site.header.clone().unwrap_or_default();
             controller
                 .asks
+                .0
                 .send(Ask {
                     site: site.clone(),
                     states,
@@ -137,7 +150,7 @@ impl DirectRun {
             let decisions = controller
                 .answers
                 .recv()
-                .map_err(|_| anyhow!("the controller thread ended early"))?;
+                .ok_or_else(|| anyhow!("the controller thread ended early"))?;
             for command in commands(&self.run_id, &head, &decisions, &controller.name) {
                 if let Some(agent) = self.agents.get_mut(command.zone as usize) {
                     agent.on_command(&command);

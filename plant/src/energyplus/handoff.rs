@@ -1,14 +1,18 @@
-//! A one-way queue between the caller's thread and the simulation thread that spins briefly
-//! before it sleeps. A step of the stepped API crosses threads twice; parking on every
-//! crossing cost about 80 µs each on a 2-core machine, spinning first costs a few.
+//! A one-way queue between two threads whose receiver spins (yielding the core to anything
+//! else that is runnable) before it sleeps. On this project's 2-core virtual machines a
+//! thread that sleeps and is woken costs far more than the hand-off itself: an idle virtual
+//! CPU halts, and waking it goes through the host. An in-process run whose controller thread
+//! slept on every step took 13.9 s for 59 days against 5.1 s with no hand-off at all.
 
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Condvar, Mutex};
 use std::time::{Duration, Instant};
 
-/// How long a receiver spins before it sleeps.
-const SPIN: Duration = Duration::from_micros(60);
+/// How long a receiver spins before it sleeps, by default: longer than one EnergyPlus step
+/// (about 250 µs here) and one DQN gradient step (about 500 µs), so neither side of a
+/// step-by-step exchange sleeps in a steady run.
+pub const SPIN: Duration = Duration::from_millis(2);
 
 /// A queue with one sender and one receiver; either side may close it.
 pub struct Handoff<T> {
@@ -16,20 +20,27 @@ pub struct Handoff<T> {
     ready: Condvar,
     waiting: AtomicBool,
     closed: AtomicBool,
+    spin: Duration,
 }
 
 impl<T> Default for Handoff<T> {
     fn default() -> Self {
+        Handoff::with_spin(SPIN)
+    }
+}
+
+impl<T> Handoff<T> {
+    /// A queue whose receiver spins up to `spin` before it sleeps.
+    pub fn with_spin(spin: Duration) -> Self {
         Handoff {
             queue: Mutex::new(VecDeque::new()),
             ready: Condvar::new(),
             waiting: AtomicBool::new(false),
             closed: AtomicBool::new(false),
+            spin,
         }
     }
-}
 
-impl<T> Handoff<T> {
     fn lock(&self) -> std::sync::MutexGuard<'_, VecDeque<T>> {
         self.queue
             .lock()
@@ -55,10 +66,12 @@ impl<T> Handoff<T> {
             if let Some(value) = self.lock().pop_front() {
                 return Some(value);
             }
-            if self.closed.load(Ordering::Acquire) || start.elapsed() > SPIN {
+            if self.closed.load(Ordering::Acquire) || start.elapsed() > self.spin {
                 break;
             }
-            std::hint::spin_loop();
+            // Not a busy spin: another runnable thread (a second run on the same cores) gets
+            // the core, and an idle core stays awake for the value that is about to come.
+            std::thread::yield_now();
         }
         let mut queue = self.lock();
         loop {

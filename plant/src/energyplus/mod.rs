@@ -15,7 +15,7 @@
 
 mod api;
 mod errfile;
-mod handoff;
+pub mod handoff;
 mod input;
 pub mod locate;
 pub mod meters;
