@@ -135,7 +135,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
         let wait = oldest_open
             .map(|(_, since)| (since + patience).saturating_duration_since(Instant::now()))
             .unwrap_or(IDLE_EXIT);
-        let event = match events.recv_timeout(wait) {
+        let event = match super::next_event(&events, wait) {
             Ok(event) => {
                 last_heard = Instant::now();
                 Some(event)

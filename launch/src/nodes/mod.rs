@@ -9,7 +9,7 @@ pub mod zone;
 
 use std::collections::BTreeSet;
 use std::path::PathBuf;
-use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, TryRecvError};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
@@ -111,6 +111,31 @@ pub fn join(
     let (tx, events) = std::sync::mpsc::channel();
     let bus = Bus::connect(endpoint, &run_id, swarm.bus.low_latency)?;
     Ok((run_id, bus, tx, events))
+}
+
+/// How long a node's loop spins for its next event before it sleeps: longer than one
+/// lock-step round, so a node in a running swarm never sleeps between two messages.
+const SPIN: Duration = Duration::from_millis(2);
+
+/// The next event within `wait`, as `recv_timeout` gives it, but spinning (yielding the core
+/// to whatever else is runnable) for up to [`SPIN`] first. On a 2-core virtual machine an
+/// idle CPU halts, and waking a sleeping thread on it goes through the host: that wake-up,
+/// not the work, bounds a lock-step round.
+pub fn next_event(
+    events: &Receiver<Incoming>,
+    wait: Duration,
+) -> Result<Incoming, RecvTimeoutError> {
+    let started = Instant::now();
+    let spin = wait.min(SPIN);
+    loop {
+        match events.try_recv() {
+            Ok(event) => return Ok(event),
+            Err(TryRecvError::Disconnected) => return Err(RecvTimeoutError::Disconnected),
+            Err(TryRecvError::Empty) if started.elapsed() < spin => std::thread::yield_now(),
+            Err(TryRecvError::Empty) => break,
+        }
+    }
+    events.recv_timeout(wait.saturating_sub(started.elapsed()))
 }
 
 /// Whether a step starts in the paper's working hours.

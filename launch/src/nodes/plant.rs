@@ -81,10 +81,10 @@ impl PlantNode {
         let deadline = started + self.actuation_timeout;
         loop {
             let event = if self.barrier && missing > 0 {
-                match self
-                    .events
-                    .recv_timeout(deadline.saturating_duration_since(Instant::now()))
-                {
+                match super::next_event(
+                    &self.events,
+                    deadline.saturating_duration_since(Instant::now()),
+                ) {
                     Ok(event) => event,
                     Err(RecvTimeoutError::Timeout) => break,
                     Err(RecvTimeoutError::Disconnected) => break,

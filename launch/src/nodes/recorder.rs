@@ -244,7 +244,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
         } else {
             IDLE_EXIT
         };
-        let event = match events.recv_timeout(wait) {
+        let event = match super::next_event(&events, wait) {
             Ok(e) => {
                 last_heard = Instant::now();
                 e

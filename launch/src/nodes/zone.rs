@@ -53,7 +53,7 @@ pub fn run(swarm: &SwarmFile, zone: u32, endpoint: &str) -> Result<()> {
         let wait = deadline
             .map(|d| d.saturating_duration_since(Instant::now()))
             .unwrap_or(IDLE_EXIT);
-        let event = match events.recv_timeout(wait) {
+        let event = match super::next_event(&events, wait) {
             Ok(event) => {
                 last_heard = Instant::now();
                 event
