@@ -41,6 +41,28 @@ pub struct LaunchArgs {
     /// same run folder, at the speed of the plant.
     #[arg(long)]
     pub in_process: bool,
+    /// Stop as on Ctrl-C when the process that started this one ends (train, evaluate and
+    /// compare set it for their runs, so a killed `vavswarm train` leaves no run going).
+    #[arg(long, hide = true)]
+    pub stop_with_parent: bool,
+}
+
+/// Sets `interrupted` once this process's parent has gone; returns the flag that says so.
+fn stop_with_parent(interrupted: Arc<AtomicBool>) -> Arc<AtomicBool> {
+    let orphaned = Arc::new(AtomicBool::new(false));
+    #[cfg(unix)]
+    {
+        let flag = orphaned.clone();
+        let parent = std::os::unix::process::parent_id();
+        std::thread::spawn(move || {
+            while std::os::unix::process::parent_id() == parent {
+                std::thread::sleep(Duration::from_millis(200));
+            }
+            flag.store(true, Ordering::SeqCst);
+            interrupted.store(true, Ordering::SeqCst);
+        });
+    }
+    orphaned
 }
 
 /// One supervised node.
@@ -189,12 +211,21 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
             .context("cannot handle Ctrl-C")?;
     }
+    // With no parent there is no one to print to: the run folder is the record.
+    let orphaned = if args.stop_with_parent {
+        stop_with_parent(interrupted.clone())
+    } else {
+        Arc::new(AtomicBool::new(false))
+    };
     if args.in_process {
         eprintln!(
             "vavswarm: run {run_id} in this process (no bus), run folder {}",
             run_dir.display()
         );
         let completed = crate::direct::run(&swarm, &run_dir, !args.json, interrupted)?;
+        if orphaned.load(Ordering::SeqCst) {
+            return Ok(false);
+        }
         report(
             &run_dir,
             &[],
@@ -356,6 +387,9 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         for line in tail.into_iter().rev() {
             eprintln!("[     plant] {line}");
         }
+    }
+    if orphaned.load(Ordering::SeqCst) {
+        return Ok(false);
     }
     report(
         &run_dir,

@@ -141,7 +141,11 @@ pub(crate) fn launch(swarm: &SwarmFile, dir: &Path, run: &RunOptions) -> Result<
     std::fs::write(&input, toml::to_string_pretty(swarm)?)
         .with_context(|| format!("cannot write {}", input.display()))?;
     let mut command = Command::new(std::env::current_exe()?);
-    command.arg("launch").arg("--out").arg(dir);
+    command
+        .arg("launch")
+        .arg("--stop-with-parent")
+        .arg("--out")
+        .arg(dir);
     if !run.verbose_nodes {
         command.arg("--quiet");
     }

@@ -1,8 +1,9 @@
 //! Shared helpers for the integration tests: the engine (provisioned on first use, like any
 //! user's), short scenarios, fixtures, and the `vavswarm` binary.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
+use std::time::{Duration, Instant};
 
 use vavswarm_plant::energyplus::{Engine, RunSpec};
 use vavswarm_plant::model::Variant;
@@ -106,4 +107,42 @@ pub fn vavswarm() -> std::process::Command {
         exe.display()
     );
     std::process::Command::new(exe)
+}
+
+/// The pids of the processes whose command line holds every one of `parts`.
+pub fn pids_with(parts: &[&str]) -> Vec<u32> {
+    let mut pids = Vec::new();
+    for entry in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else {
+            continue;
+        };
+        let cmdline = String::from_utf8_lossy(&cmdline).replace('\0', " ");
+        if parts.iter().all(|part| cmdline.contains(part)) {
+            pids.push(pid);
+        }
+    }
+    pids
+}
+
+/// Waits until the run in `run_dir` has recorded `steps` steps (its steps.csv has more
+/// lines than that).
+pub fn wait_for_steps(run_dir: &Path, steps: u64) {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while Instant::now() < deadline {
+        if std::fs::read_to_string(run_dir.join("steps.csv"))
+            .map(|t| t.lines().count() as u64)
+            .unwrap_or(0)
+            > steps
+        {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    panic!(
+        "the run in {} never reached step {steps}",
+        run_dir.display()
+    );
 }

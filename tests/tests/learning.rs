@@ -241,3 +241,51 @@ fn in_process_runs_record_exactly_what_the_swarm_records() {
     assert_eq!(updates(&direct).as_u64(), Some(STEPS - 1 - 32 + 1));
     assert!(direct.join("checkpoint/learner.json").exists());
 }
+
+#[test]
+fn a_killed_train_leaves_no_run_going() {
+    let dir = tempfile::tempdir().unwrap();
+    let swarm = dir.path().join("orphan.toml");
+    std::fs::write(
+        &swarm,
+        "name = \"orphan\"\n[scenario]\nplan = \"plan-a\"\nvariant = \"open\"\n\
+         location = \"greenville\"\nrun_period = { begin = \"01-01\", end = \"03-31\" }\n",
+    )
+    .unwrap();
+    let out = dir.path().join("train");
+    let mut train = vavswarm()
+        .arg("train")
+        .arg(&swarm)
+        .args(["--epochs", "1", "--in-process", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // The schedule's run of the same quarter, the train's first child.
+    let baseline = out.join("baseline");
+    vavswarm_tests::wait_for_steps(&baseline, 100);
+    let out_arg = baseline.display().to_string();
+    assert_eq!(
+        vavswarm_tests::pids_with(&["launch", &out_arg]).len(),
+        1,
+        "the baseline runs as a child launch"
+    );
+    train.kill().unwrap(); // SIGKILL: train can tell its child nothing
+    let _ = train.wait();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    while !vavswarm_tests::pids_with(&["launch", &out_arg]).is_empty()
+        && std::time::Instant::now() < deadline
+    {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    assert!(
+        vavswarm_tests::pids_with(&["launch", &out_arg]).is_empty(),
+        "the run outlived the train that started it"
+    );
+    let steps = std::fs::read_to_string(baseline.join("steps.csv")).unwrap();
+    assert!(
+        steps.lines().count() > 100 && steps.lines().count() < 90 * 24 * 12,
+        "stopped part-way, records kept"
+    );
+}

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use vavswarm_tests::vavswarm;
+use vavswarm_tests::{vavswarm, wait_for_steps};
 
 const DAYS: u64 = 2;
 const STEPS: u64 = DAYS * 24 * 12;
@@ -96,36 +96,7 @@ fn csv_rows(out: &Path) -> u64 {
 /// The pids of a run's node processes whose command line holds `needle`.
 fn node_pids(run_dir: &Path, needle: &str) -> Vec<u32> {
     let swarm = run_dir.join("swarm.toml").display().to_string();
-    let mut pids = Vec::new();
-    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else {
-            continue;
-        };
-        let cmdline = String::from_utf8_lossy(&cmdline).replace('\0', " ");
-        if cmdline.contains(&swarm) && cmdline.contains(needle) {
-            pids.push(pid);
-        }
-    }
-    pids
-}
-
-/// Waits until the plant has simulated `steps` steps (its records reach the recorder).
-fn wait_for_steps(out: &Path, steps: u64) {
-    let deadline = Instant::now() + Duration::from_secs(120);
-    while Instant::now() < deadline {
-        if std::fs::read_to_string(out.join("steps.csv"))
-            .map(|t| t.lines().count() as u64)
-            .unwrap_or(0)
-            > steps
-        {
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    panic!("the swarm never reached step {steps}");
+    vavswarm_tests::pids_with(&[&swarm, needle])
 }
 
 fn kill(pid: u32) {
