@@ -511,6 +511,11 @@ fn dqn(end: MonthDay, steps: u32, out: &std::path::Path, json: bool) -> Result<(
         l.plain_candle_step_ms
     );
     println!(
+        "  ours, fresh target pass         {:>8.3}  {:>6.2}",
+        l.gradient_step_fresh_target_ms,
+        l.gradient_step_fresh_target_ms / l.plain_candle_step_ms
+    );
+    println!(
         "  our gradient step               {:>8.3}  {:>6.2}   (goal <= {} ms)",
         l.gradient_step_ms, report.gradient_step_ratio_to_plain, report.gradient_step_goal_ms
     );

@@ -40,24 +40,34 @@ impl Adam {
             .iter()
             .map(|var| grads.get(var.as_tensor()).cloned())
             .collect();
-        self.apply(&per_var, c)
+        self.apply(&per_var, c, c.lr)
     }
 
     /// One step with every variable's gradient, flattened row-major, in variable order.
     pub(crate) fn step_flat(&mut self, grads: &[Vec<f32>], c: &LearnerConfig) -> Result<()> {
+        self.step_flat_at(grads, c, c.lr)
+    }
+
+    /// [`Adam::step_flat`] at learning rate `lr` instead of the config's (a decaying rate).
+    pub(crate) fn step_flat_at(
+        &mut self,
+        grads: &[Vec<f32>],
+        c: &LearnerConfig,
+        lr: f64,
+    ) -> Result<()> {
         let per_var = self
             .vars
             .iter()
             .zip(grads)
             .map(|(var, g)| Ok(Some(Tensor::from_slice(g, var.shape(), var.device())?)))
             .collect::<Result<Vec<_>>>()?;
-        self.apply(&per_var, c)
+        self.apply(&per_var, c, lr)
     }
 
-    fn apply(&mut self, grads: &[Option<Tensor>], c: &LearnerConfig) -> Result<()> {
+    fn apply(&mut self, grads: &[Option<Tensor>], c: &LearnerConfig, lr: f64) -> Result<()> {
         self.step += 1;
         let t = self.step as i32;
-        let lr_t = c.lr * (1.0 - c.beta2.powi(t)).sqrt() / (1.0 - c.beta1.powi(t));
+        let lr_t = lr * (1.0 - c.beta2.powi(t)).sqrt() / (1.0 - c.beta1.powi(t));
         let first = Moment {
             beta: c.beta1 as f32,
             square: false,

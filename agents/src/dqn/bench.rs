@@ -20,8 +20,11 @@ use super::replay::Transition;
 pub struct LearnerTimings {
     /// candle's compute threads during the run.
     pub threads: usize,
-    /// One gradient step of our learner (sample, TD target, backward, Adam).
+    /// One gradient step of our learner (sample, TD target, backward, Adam) on a full
+    /// replay buffer, reusing the target values kept since the last target copy.
     pub gradient_step_ms: f64,
+    /// The same step with a fresh target pass over the whole batch every time.
+    pub gradient_step_fresh_target_ms: f64,
     /// The same step in plain candle-nn: the baseline of the same run.
     pub plain_candle_step_ms: f64,
     /// One ε-greedy action (a forward pass of one state).
@@ -48,9 +51,13 @@ pub fn measure(steps: u32) -> Result<LearnerTimings> {
     let zones = super::agent::DEFAULT_ZONES;
     let dim = super::state::state_dim(zones);
     let actions = super::action::action_count(zones)?;
-    let mut learner = Learner::new(LearnerConfig::default(), zones)?;
+    let config = LearnerConfig::default();
+    let capacity = config.replay_capacity;
+    let mut learner = Learner::new(config, zones)?;
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    for _ in 0..1000 {
+    // A full buffer, as in a run past its first 35 days: a smaller one would see its rows
+    // again more often and flatter the kept target values.
+    for _ in 0..capacity {
         learner.observe(&Transition {
             state: (0..dim).map(|_| rng.random::<f32>()).collect(),
             action: rng.random_range(0..actions),
@@ -61,6 +68,10 @@ pub fn measure(steps: u32) -> Result<LearnerTimings> {
         })?;
     }
     let gradient_step_ms = mean_ms(steps, &mut || learner.train_step().map(|_| ()))?;
+    let gradient_step_fresh_target_ms = mean_ms(steps, &mut || {
+        learner.replay_mut().forget_target_values();
+        learner.train_step().map(|_| ())
+    })?;
     let state = vec![0.5f32; dim];
     let action_ms = mean_ms(steps * 5, &mut || learner.act(&state, true).map(|_| ()))?;
     let replay_sample_ms = mean_ms(steps * 5, &mut || {
@@ -121,6 +132,7 @@ pub fn measure(steps: u32) -> Result<LearnerTimings> {
     Ok(LearnerTimings {
         threads: candle_core::utils::get_num_threads(),
         gradient_step_ms,
+        gradient_step_fresh_target_ms,
         plain_candle_step_ms,
         action_ms,
         replay_sample_ms,
@@ -134,6 +146,7 @@ mod tests {
     fn measures_something() {
         let t = super::measure(20).unwrap();
         assert!(t.gradient_step_ms > 0.0 && t.plain_candle_step_ms > 0.0 && t.action_ms > 0.0);
+        assert!(t.gradient_step_fresh_target_ms > 0.0);
         assert_eq!(t.parameters, 26_688);
     }
 }

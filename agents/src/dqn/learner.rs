@@ -68,8 +68,14 @@ pub struct LearnerConfig {
     pub learning_starts: usize,
     /// Batch size.
     pub batch_size: usize,
-    /// Adam learning rate.
+    /// Adam learning rate (at the first gradient step, with a decay).
     pub lr: f64,
+    /// The learning rate after the decay.
+    pub lr_end: f64,
+    /// Gradient steps over which the learning rate goes linearly from `lr` to `lr_end`
+    /// (0: `lr` always, the paper's). A decaying rate settles the policy: with a constant
+    /// one our training epochs peaked in epoch 2 and drifted after.
+    pub lr_decay_steps: u64,
     /// Adam β1.
     pub beta1: f64,
     /// Adam β2.
@@ -108,6 +114,8 @@ impl Default for LearnerConfig {
             learning_starts: DEFAULT_LEARNING_STARTS,
             batch_size: DEFAULT_BATCH_SIZE,
             lr: DEFAULT_LR,
+            lr_end: DEFAULT_LR,
+            lr_decay_steps: 0,
             beta1: DEFAULT_BETA1,
             beta2: DEFAULT_BETA2,
             adam_eps: DEFAULT_ADAM_EPS,
@@ -137,6 +145,9 @@ impl LearnerConfig {
         }
         if !(self.lr.is_finite() && self.lr > 0.0) {
             return bad("lr must be > 0");
+        }
+        if !(self.lr_end.is_finite() && self.lr_end > 0.0) {
+            return bad("lr_end must be > 0");
         }
         if !(0.0..=1.0).contains(&self.gamma) {
             return bad("gamma must be in [0, 1]");
@@ -353,6 +364,16 @@ impl Learner {
         c.epsilon_start + (c.epsilon_end - c.epsilon_start) * done
     }
 
+    /// The learning rate of the next gradient step.
+    pub fn lr(&self) -> f64 {
+        let c = &self.config;
+        if c.lr_decay_steps == 0 {
+            return c.lr;
+        }
+        let done = (self.updates as f64 / c.lr_decay_steps as f64).min(1.0);
+        c.lr + (c.lr_end - c.lr) * done
+    }
+
     /// Q-values of every joint action in `state`, from the online network.
     pub fn q_values(&self, state: &[f32]) -> Result<Vec<f32>> {
         let out = self.online.q_values(state)?;
@@ -449,15 +470,24 @@ impl Learner {
     /// the hand-written one of [`gradient`](super::gradient), checked against autograd.
     pub fn train_on(&mut self, batch: &Batch) -> Result<f32> {
         let b = batch.size;
-        let q_next = gradient::forward(&self.target, &batch.next_states, b)?;
+        let width = *self.target.sizes().last().unwrap_or(&1);
+        let target = &self.target;
+        let target_pass = |next: &[f32], n: usize| -> Result<Vec<f32>> {
+            Ok(gradient::forward(target, next, n)?.q_values().to_vec())
+        };
+        // A sampled batch reuses what the target network already said about its rows.
+        let q_next = if batch.slots.len() == b {
+            self.replay
+                .target_values(&batch.slots, width, target_pass)?
+        } else {
+            target_pass(&batch.next_states, b)?
+        };
         let chooser = if self.config.double {
             Some(gradient::forward(&self.online, &batch.next_states, b)?)
         } else {
             None
         };
-        let width = (q_next.q_values().len() / b.max(1)).max(1);
         let max_next: Vec<f32> = q_next
-            .q_values()
             .chunks(width)
             .enumerate()
             .map(|(r, row)| {
@@ -480,11 +510,12 @@ impl Learner {
             &targets,
             self.config.td_loss,
         )?;
-        self.adam.step_flat(&grads, &self.config)?;
+        self.adam.step_flat_at(&grads, &self.config, self.lr())?;
 
         self.updates += 1;
         if self.updates.is_multiple_of(self.config.target_update_every) {
             self.target.copy_from(&self.online)?;
+            self.replay.forget_target_values();
         }
         Ok(loss)
     }
@@ -496,6 +527,7 @@ impl Learner {
 
     /// Sets the counters a checkpoint restores.
     pub(crate) fn restore_counters(&mut self, updates: u64, explore_steps: u64, adam_step: u64) {
+        self.replay.forget_target_values(); // the networks were just loaded
         self.updates = updates;
         self.explore_steps = explore_steps;
         self.adam.step = adam_step;
@@ -596,6 +628,7 @@ mod tests {
             rewards: vec![before + 1.0],
             next_states: s.clone(),
             not_terminal: vec![1.0],
+            slots: Vec::new(), // not from the replay: the target pass runs on the batch
         };
         let loss = l.train_on(&batch).unwrap();
         assert!((loss - 1.0).abs() < 1e-4, "loss {loss}");
@@ -642,6 +675,70 @@ mod tests {
         assert!(!same(&l));
         l.train_step().unwrap().unwrap();
         assert!(same(&l));
+    }
+
+    #[test]
+    fn kept_target_values_train_as_a_fresh_target_pass_does() {
+        let config = LearnerConfig {
+            target_update_every: 7,
+            replay_capacity: 64,
+            ..small(4)
+        };
+        let mut kept = Learner::new(config.clone(), 6).unwrap();
+        let start = kept.online().flat_weights().unwrap();
+        let mut fresh = Learner::new(config, 6).unwrap();
+        for (i, t) in random_transitions(100, 14, 64, 9).iter().enumerate() {
+            kept.observe(t).unwrap();
+            fresh.observe(t).unwrap();
+            if i >= 40 {
+                kept.train_step().unwrap().unwrap();
+                fresh.replay_mut().forget_target_values();
+                fresh.train_step().unwrap().unwrap();
+            }
+        }
+        let (a, b) = (
+            kept.online().flat_weights().unwrap(),
+            fresh.online().flat_weights().unwrap(),
+        );
+        let worst = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f32::max);
+        assert!(worst < 1e-5, "weights apart by {worst}");
+        assert_ne!(a, start, "they learned");
+    }
+
+    #[test]
+    fn the_learning_rate_decays_linearly_over_gradient_steps() {
+        let config = LearnerConfig {
+            lr: 1e-3,
+            lr_end: 1e-4,
+            lr_decay_steps: 10,
+            learning_starts: 8,
+            batch_size: 8,
+            ..small(0)
+        };
+        let mut l = Learner::new(config, 6).unwrap();
+        for t in random_transitions(8, 14, 64, 3) {
+            l.observe(&t).unwrap();
+        }
+        assert_eq!(l.lr(), 1e-3);
+        for _ in 0..5 {
+            l.train_step().unwrap().unwrap();
+        }
+        assert!((l.lr() - 5.5e-4).abs() < 1e-12, "{}", l.lr());
+        for _ in 0..10 {
+            l.train_step().unwrap().unwrap();
+        }
+        assert!((l.lr() - 1e-4).abs() < 1e-15, "{}", l.lr());
+        let constant = Learner::new(small(0), 6).unwrap();
+        assert_eq!(constant.lr(), small(0).lr);
+        let bad = LearnerConfig {
+            lr_end: 0.0,
+            ..small(0)
+        };
+        assert!(Learner::new(bad, 6).is_err());
     }
 
     #[test]

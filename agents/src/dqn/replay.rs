@@ -46,6 +46,8 @@ pub struct Batch {
     pub next_states: Vec<f32>,
     /// 1 − terminal, `size` (truncated transitions have 1).
     pub not_terminal: Vec<f32>,
+    /// Where each row is in the replay buffer (empty for a batch made elsewhere).
+    pub slots: Vec<usize>,
 }
 
 /// The ring of transitions.
@@ -62,6 +64,14 @@ pub struct ReplayBuffer {
     /// Where the next transition goes.
     next: usize,
     len: usize,
+    /// The target network's outputs for each stored next state (`capacity × target_width`),
+    /// valid where `target_fresh` says so: the target network changes only every
+    /// `target_update_every` gradient steps, and in that time a transition is drawn about
+    /// batch·period/capacity times (2.6 at the paper's 128·200/10,000), so most rows of a
+    /// batch's target pass were already computed.
+    target_values: Vec<f32>,
+    target_width: usize,
+    target_fresh: Vec<bool>,
 }
 
 impl ReplayBuffer {
@@ -83,6 +93,9 @@ impl ReplayBuffer {
             truncated: vec![false; capacity],
             next: 0,
             len: 0,
+            target_values: Vec::new(),
+            target_width: 0,
+            target_fresh: vec![false; capacity],
         })
     }
 
@@ -131,6 +144,7 @@ impl ReplayBuffer {
         self.rewards[i] = t.reward;
         self.terminal[i] = t.terminal;
         self.truncated[i] = t.truncated;
+        self.target_fresh[i] = false;
         self.next = (i + 1) % self.capacity;
         self.len = (self.len + 1).min(self.capacity);
         Ok(())
@@ -177,9 +191,11 @@ impl ReplayBuffer {
             rewards: Vec::with_capacity(size),
             next_states: Vec::with_capacity(size * self.dim),
             not_terminal: Vec::with_capacity(size),
+            slots: Vec::with_capacity(size),
         };
         for _ in 0..size {
             let i = rng.random_range(0..self.len);
+            batch.slots.push(i);
             let row = i * self.dim..(i + 1) * self.dim;
             batch.states.extend_from_slice(&self.states[row.clone()]);
             batch.next_states.extend_from_slice(&self.next_states[row]);
@@ -190,6 +206,65 @@ impl ReplayBuffer {
                 .push(if self.terminal[i] { 0.0 } else { 1.0 });
         }
         Some(batch)
+    }
+}
+
+impl ReplayBuffer {
+    /// Drops every kept target value: the target network has changed.
+    pub fn forget_target_values(&mut self) {
+        self.target_fresh.fill(false);
+    }
+
+    /// The target network's `width` outputs for the next state of each of `slots`, row by
+    /// row: kept values where they are fresh, the others from `compute` (given the stale
+    /// next states, `n × dim`, and n; it returns `n × width` values), then kept.
+    pub fn target_values(
+        &mut self,
+        slots: &[usize],
+        width: usize,
+        compute: impl FnOnce(&[f32], usize) -> Result<Vec<f32>>,
+    ) -> Result<Vec<f32>> {
+        if let Some(bad) = slots.iter().find(|&&i| i >= self.len) {
+            return Err(DqnError::Input(format!(
+                "slot {bad} of a replay buffer holding {}",
+                self.len
+            )));
+        }
+        if width != self.target_width {
+            self.target_width = width;
+            self.target_values = vec![0.0; self.capacity * width];
+            self.forget_target_values();
+        }
+        let mut stale: Vec<usize> = slots
+            .iter()
+            .copied()
+            .filter(|&i| !self.target_fresh[i])
+            .collect();
+        stale.sort_unstable();
+        stale.dedup();
+        if !stale.is_empty() {
+            let mut next = Vec::with_capacity(stale.len() * self.dim);
+            for &i in &stale {
+                next.extend_from_slice(&self.next_states[i * self.dim..(i + 1) * self.dim]);
+            }
+            let values = compute(&next, stale.len())?;
+            if values.len() != stale.len() * width {
+                return Err(DqnError::Input(format!(
+                    "{} target values for {} states of {width} outputs",
+                    values.len(),
+                    stale.len()
+                )));
+            }
+            for (&i, row) in stale.iter().zip(values.chunks(width)) {
+                self.target_values[i * width..(i + 1) * width].copy_from_slice(row);
+                self.target_fresh[i] = true;
+            }
+        }
+        let mut out = Vec::with_capacity(slots.len() * width);
+        for &i in slots {
+            out.extend_from_slice(&self.target_values[i * width..(i + 1) * width]);
+        }
+        Ok(out)
     }
 }
 
@@ -283,5 +358,40 @@ mod tests {
         assert!(b.is_empty());
         assert!(b.sample(4, &mut ChaCha8Rng::seed_from_u64(1)).is_none());
         assert!(ReplayBuffer::new(0, 2).is_err());
+    }
+
+    #[test]
+    fn target_values_are_computed_once_until_forgotten_or_overwritten() {
+        let mut b = ReplayBuffer::new(3, 2).unwrap();
+        for k in 0..3 {
+            b.push(&t(k)).unwrap();
+        }
+        // A stand-in target pass: each row's outputs are (next state's first value, calls).
+        let mut calls = 0;
+        let mut pass = |slots: &[usize], b: &mut ReplayBuffer| {
+            b.target_values(slots, 2, |next, n| {
+                calls += 1;
+                assert_eq!(next.len(), n * 2);
+                Ok(next.chunks(2).flat_map(|s| [s[0], calls as f32]).collect())
+            })
+            .unwrap()
+        };
+        // Duplicates and order kept; the pass sees each stale row once.
+        assert_eq!(pass(&[2, 0, 2], &mut b), vec![3.0, 1.0, 1.0, 1.0, 3.0, 1.0]);
+        assert_eq!(pass(&[0, 2], &mut b), vec![1.0, 1.0, 3.0, 1.0]); // no call
+        assert_eq!(pass(&[1, 0], &mut b), vec![2.0, 2.0, 1.0, 1.0]); // row 1 only
+        b.push(&t(7)).unwrap(); // overwrites slot 0
+        assert_eq!(pass(&[0, 1], &mut b), vec![8.0, 3.0, 2.0, 2.0]);
+        b.forget_target_values();
+        assert_eq!(pass(&[1], &mut b), vec![2.0, 4.0]);
+        assert!(
+            b.target_values(&[3], 2, |_, _| Ok(vec![])).is_err(),
+            "slot 3 of 3"
+        );
+        b.forget_target_values();
+        assert!(
+            b.target_values(&[1], 2, |_, _| Ok(vec![0.0])).is_err(),
+            "one value for a row of two"
+        );
     }
 }
