@@ -181,6 +181,15 @@ pub fn td_target(
     Ok((rewards + bootstrap)?) //                            r + γ·max_a' Q_target(s', a')
 }
 
+/// A value going linearly from `start` to `end` over `over` steps, at step `step` (`start`
+/// always when `over` is 0): ε's and the learning rate's decay.
+pub(crate) fn linear_schedule(start: f64, end: f64, step: u64, over: u64) -> f64 {
+    if over == 0 {
+        return start;
+    }
+    start + (end - start) * (step as f64 / over as f64).min(1.0)
+}
+
 /// The index of the first largest value (0 for an empty slice).
 fn argmax(values: &[f32]) -> usize {
     values
@@ -357,21 +366,18 @@ impl Learner {
     /// The current ε.
     pub fn epsilon(&self) -> f64 {
         let c = &self.config;
-        if c.epsilon_decay_steps == 0 {
-            return c.epsilon_start;
-        }
-        let done = (self.explore_steps as f64 / c.epsilon_decay_steps as f64).min(1.0);
-        c.epsilon_start + (c.epsilon_end - c.epsilon_start) * done
+        linear_schedule(
+            c.epsilon_start,
+            c.epsilon_end,
+            self.explore_steps,
+            c.epsilon_decay_steps,
+        )
     }
 
     /// The learning rate of the next gradient step.
     pub fn lr(&self) -> f64 {
         let c = &self.config;
-        if c.lr_decay_steps == 0 {
-            return c.lr;
-        }
-        let done = (self.updates as f64 / c.lr_decay_steps as f64).min(1.0);
-        c.lr + (c.lr_end - c.lr) * done
+        linear_schedule(c.lr, c.lr_end, self.updates, c.lr_decay_steps)
     }
 
     /// Q-values of every joint action in `state`, from the online network.

@@ -31,7 +31,7 @@ use super::replay::{JointBatch, JointReplay, JointTransition};
 use super::{DqnError, MaddpgConfig, Result};
 use crate::dqn::adam::{Adam, blend_into};
 use crate::dqn::gradient::{TdLoss, forward, input_gradient, td_loss_gradients, weight_gradients};
-use crate::dqn::learner::{LearnerConfig, td_targets};
+use crate::dqn::learner::{LearnerConfig, linear_schedule, td_targets};
 use crate::dqn::network::{QNetwork, parameter_count};
 
 mod autograd;
@@ -243,11 +243,12 @@ impl MaddpgLearner {
     /// The current ε.
     pub fn epsilon(&self) -> f64 {
         let c = &self.config;
-        if c.epsilon_decay_steps == 0 {
-            return c.epsilon_start;
-        }
-        let done = (self.explore_steps as f64 / c.epsilon_decay_steps as f64).min(1.0);
-        c.epsilon_start + (c.epsilon_end - c.epsilon_start) * done
+        linear_schedule(
+            c.epsilon_start,
+            c.epsilon_end,
+            self.explore_steps,
+            c.epsilon_decay_steps,
+        )
     }
 
     /// Every actor's logits [OFF, ON] on its zone's part of `observations` (n·4 values).
