@@ -9,10 +9,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Condvar, Mutex};
 use std::time::{Duration, Instant};
 
-/// How long a receiver spins before it sleeps, by default: longer than one EnergyPlus step
-/// (about 250 µs here) and one DQN gradient step (about 500 µs), so neither side of a
-/// step-by-step exchange sleeps in a steady run.
-pub const SPIN: Duration = Duration::from_millis(2);
+/// How long a receiver spins before it sleeps: longer than one EnergyPlus step (about 250 µs
+/// here) and one DQN gradient step (about 500 µs), so neither side of a step-by-step
+/// exchange sleeps in a steady run.
+const SPIN: Duration = Duration::from_millis(2);
 
 /// A queue with one sender and one receiver; either side may close it.
 pub struct Handoff<T> {
@@ -20,27 +20,20 @@ pub struct Handoff<T> {
     ready: Condvar,
     waiting: AtomicBool,
     closed: AtomicBool,
-    spin: Duration,
 }
 
 impl<T> Default for Handoff<T> {
     fn default() -> Self {
-        Handoff::with_spin(SPIN)
-    }
-}
-
-impl<T> Handoff<T> {
-    /// A queue whose receiver spins up to `spin` before it sleeps.
-    pub fn with_spin(spin: Duration) -> Self {
         Handoff {
             queue: Mutex::new(VecDeque::new()),
             ready: Condvar::new(),
             waiting: AtomicBool::new(false),
             closed: AtomicBool::new(false),
-            spin,
         }
     }
+}
 
+impl<T> Handoff<T> {
     fn lock(&self) -> std::sync::MutexGuard<'_, VecDeque<T>> {
         self.queue
             .lock()
@@ -66,7 +59,7 @@ impl<T> Handoff<T> {
             if let Some(value) = self.lock().pop_front() {
                 return Some(value);
             }
-            if self.closed.load(Ordering::Acquire) || start.elapsed() > self.spin {
+            if self.closed.load(Ordering::Acquire) || start.elapsed() > SPIN {
                 break;
             }
             // Not a busy spin: another runnable thread (a second run on the same cores) gets
