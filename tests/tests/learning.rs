@@ -4,6 +4,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
+use std::time::{Duration, Instant};
 
 use vavswarm_tests::vavswarm;
 
@@ -266,21 +267,17 @@ fn a_killed_train_leaves_no_run_going() {
     let baseline = out.join("baseline");
     vavswarm_tests::wait_for_steps(&baseline, 100);
     let out_arg = baseline.display().to_string();
-    assert_eq!(
-        vavswarm_tests::pids_with(&["launch", &out_arg]).len(),
-        1,
-        "the baseline runs as a child launch"
-    );
+    let child_launches = || vavswarm_tests::pids_with(&["launch", &out_arg]).len();
+    assert_eq!(child_launches(), 1, "the baseline runs as a child launch");
     train.kill().unwrap(); // SIGKILL: train can tell its child nothing
     let _ = train.wait();
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
-    while !vavswarm_tests::pids_with(&["launch", &out_arg]).is_empty()
-        && std::time::Instant::now() < deadline
-    {
-        std::thread::sleep(std::time::Duration::from_millis(100));
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while child_launches() > 0 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(100));
     }
-    assert!(
-        vavswarm_tests::pids_with(&["launch", &out_arg]).is_empty(),
+    assert_eq!(
+        child_launches(),
+        0,
         "the run outlived the train that started it"
     );
     let steps = std::fs::read_to_string(baseline.join("steps.csv")).unwrap();

@@ -207,9 +207,7 @@ impl ReplayBuffer {
         }
         Some(batch)
     }
-}
 
-impl ReplayBuffer {
     /// Drops every kept target value: the target network has changed.
     pub fn forget_target_values(&mut self) {
         self.target_fresh.fill(false);

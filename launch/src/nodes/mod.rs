@@ -15,6 +15,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use vavswarm_plant::energyplus::SimTime as PlantTime;
+use vavswarm_plant::energyplus::handoff::SPIN;
 use vavswarm_proto::v1::{Header, SimTime};
 
 use crate::bus::{Bus, Incoming};
@@ -113,14 +114,9 @@ pub fn join(
     Ok((run_id, bus, tx, events))
 }
 
-/// How long a node's loop spins for its next event before it sleeps: longer than one
-/// lock-step round, so a node in a running swarm never sleeps between two messages.
-const SPIN: Duration = Duration::from_millis(2);
-
 /// The next event within `wait`, as `recv_timeout` gives it, but spinning (yielding the core
-/// to whatever else is runnable) for up to [`SPIN`] first. On a 2-core virtual machine an
-/// idle CPU halts, and waking a sleeping thread on it goes through the host: that wake-up,
-/// not the work, bounds a lock-step round.
+/// to whatever else is runnable) for up to the plant hand-off's [`SPIN`] first, for the
+/// reason given there: waking a sleeping thread costs more here than the message.
 pub fn next_event(
     events: &Receiver<Incoming>,
     wait: Duration,

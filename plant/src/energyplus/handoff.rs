@@ -9,10 +9,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Condvar, Mutex};
 use std::time::{Duration, Instant};
 
-/// How long a receiver spins before it sleeps: longer than one EnergyPlus step (about 250 µs
-/// here) and one DQN gradient step (about 500 µs), so neither side of a step-by-step
-/// exchange sleeps in a steady run.
-const SPIN: Duration = Duration::from_millis(2);
+/// How long a receiver spins before it sleeps: longer than one EnergyPlus step (190–330 µs
+/// here), one DQN gradient step (p50 370–550 µs in a run) and one lock-step round of the
+/// swarm (about 1 ms), so no side of a step-by-step exchange sleeps in a steady run. The
+/// swarm's nodes wait for their next event this long too.
+pub const SPIN: Duration = Duration::from_millis(2);
 
 /// A queue with one sender and one receiver; either side may close it.
 pub struct Handoff<T> {
