@@ -395,8 +395,11 @@ impl<C: Controller> Context<C> {
             [HEATING_SETPOINT, COOLING_SETPOINT]
                 .map(|control| api.actuator_handle(state, ZONE_CONTROL, control, zone))
         };
-        let names: Vec<String> = match &self.spec.zones {
+        // Each zone's handles are asked for once: EnergyPlus warns in its err file about an
+        // actuator handle requested twice.
+        let names: Vec<(String, [i32; 2])> = match &self.spec.zones {
             Some(wanted) => {
+                let mut named = Vec::new();
                 for zone in wanted {
                     if !in_model.iter().any(|z| z.eq_ignore_ascii_case(zone)) {
                         return Err(uncontrollable(format!(
@@ -404,21 +407,23 @@ impl<C: Controller> Context<C> {
                             in_model.join(", ")
                         )));
                     }
-                    if actuators_of(zone).contains(&-1) {
+                    let actuators = actuators_of(zone);
+                    if actuators.contains(&-1) {
                         return Err(uncontrollable(format!(
                             "zone {zone:?} has no dual set-point thermostat (no '{ZONE_CONTROL}' \
                              actuators '{HEATING_SETPOINT}' and '{COOLING_SETPOINT}'); add a \
                              ZoneControl:Thermostat with ThermostatSetpoint:DualSetpoint"
                         )));
                     }
+                    named.push((zone.clone(), actuators));
                 }
-                wanted.clone()
+                named
             }
             None => {
-                let controllable: Vec<String> = in_model
+                let controllable: Vec<(String, [i32; 2])> = in_model
                     .iter()
-                    .filter(|z| !actuators_of(z).contains(&-1))
-                    .cloned()
+                    .map(|z| (z.clone(), actuators_of(z)))
+                    .filter(|(_, actuators)| !actuators.contains(&-1))
                     .collect();
                 if controllable.is_empty() {
                     let offered: Vec<String> = api
@@ -464,7 +469,7 @@ impl<C: Controller> Context<C> {
                 METERS[i]
             )));
         }
-        for name in names {
+        for (name, actuators) in names {
             let vars = ZONE_VARIABLES.map(|v| api.variable_handle(state, v, &name));
             if let Some(i) = vars.iter().position(|&h| h < 0) {
                 let offered: Vec<String> = api
@@ -495,7 +500,7 @@ impl<C: Controller> Context<C> {
                 name: name.clone(),
             });
             bound.zone_vars.push(vars);
-            bound.actuators.push(actuators_of(&name));
+            bound.actuators.push(actuators);
         }
         Ok(bound)
     }
