@@ -12,7 +12,7 @@
 //! "error clipping"), quadratic within δ and linear beyond, so dL/dQ = clamp(d, −δ, δ)/batch.
 //! A test checks every gradient against candle's autograd.
 
-use candle_core::{Device, Tensor};
+use candle_core::{CpuStorage, Device, Storage, Tensor};
 
 use super::network::QNetwork;
 use super::{DqnError, Result};
@@ -39,6 +39,21 @@ fn flat(t: &Tensor) -> Result<Vec<f32>> {
     Ok(t.flatten_all()?.to_vec1::<f32>()?)
 }
 
+/// `f` of a tensor's values, read where they are (a copy only for a tensor that is not a
+/// contiguous f32 one on the CPU): copying every product out and back in was a tenth of a
+/// gradient step.
+fn with_values<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R> {
+    {
+        let (storage, layout) = t.storage_and_layout();
+        if let (Storage::Cpu(CpuStorage::F32(data)), Some((start, end))) =
+            (&*storage, layout.contiguous_offsets())
+        {
+            return Ok(f(&data[start..end]));
+        }
+    }
+    Ok(f(&flat(t)?))
+}
+
 /// A forward pass of `states` (`batch × input`, row-major) that keeps every layer's output.
 pub fn forward(net: &QNetwork, states: &[f32], batch: usize) -> Result<Activations> {
     let sizes = net.sizes();
@@ -55,17 +70,21 @@ pub fn forward(net: &QNetwork, states: &[f32], batch: usize) -> Result<Activatio
     let mut input = matrix(states, batch, sizes[0])?;
     for (i, pair) in vars.chunks(2).enumerate() {
         let (weight, bias) = (&pair[0], &pair[1]);
-        let mut out = flat(&input.matmul(&weight.as_tensor().t()?)?)?;
-        let bias = flat(bias.as_tensor())?;
-        for row in out.chunks_mut(bias.len()) {
-            for (z, b) in row.iter_mut().zip(&bias) {
-                *z += b;
-                if i < last {
-                    *z = z.max(0.0);
+        let product = input.matmul(&weight.as_tensor().t()?)?;
+        let relu = i < last;
+        let out = with_values(bias.as_tensor(), |bias| {
+            with_values(&product, |z| {
+                let mut out = Vec::with_capacity(z.len());
+                for row in z.chunks(bias.len()) {
+                    out.extend(row.iter().zip(bias).map(|(z, b)| {
+                        let z = z + b;
+                        if relu { z.max(0.0) } else { z }
+                    }));
                 }
-            }
-        }
-        if i < last {
+                out
+            })
+        })??;
+        if relu {
             input = matrix(&out, batch, sizes[i + 1])?;
         }
         layers.push(out);
@@ -73,12 +92,17 @@ pub fn forward(net: &QNetwork, states: &[f32], batch: usize) -> Result<Activatio
     Ok(Activations { layers })
 }
 
-/// Zeroes the gradient `d` where the ReLU's output `h` was 0 (its derivative there).
+/// The gradient `d` through a ReLU whose output was `h`: 0 where the ReLU was off. A select,
+/// not a conditional store, so loops over it compile to a vector mask: the conditional store
+/// was a branch per value, mispredicted on half of them, and took a fifth of a gradient step.
+fn through_relu_at(d: f32, h: f32) -> f32 {
+    if h <= 0.0 { 0.0 } else { d }
+}
+
+/// [`through_relu_at`] over a row, in place.
 fn through_relu(d: &mut [f32], h: &[f32]) {
     for (d, h) in d.iter_mut().zip(h) {
-        if *h <= 0.0 {
-            *d = 0.0;
-        }
+        *d = through_relu_at(*d, *h);
     }
 }
 
@@ -175,18 +199,19 @@ pub fn td_loss_gradients(
         return Ok((loss, grads));
     }
     // dz of the last hidden layer: dQ times the picked outputs' weight rows, through the ReLU.
-    let weight = flat(vars[2 * (layers - 1)].as_tensor())?;
     let mut dz = vec![0.0f32; batch * width];
-    for (r, &g) in dq.iter().enumerate() {
-        let out = &mut dz[r * width..(r + 1) * width];
-        for &j in picked(r) {
-            let w_row = &weight[j as usize * width..(j as usize + 1) * width];
-            for (d, w) in out.iter_mut().zip(w_row) {
-                *d += g * w;
+    with_values(vars[2 * (layers - 1)].as_tensor(), |weight| {
+        for (r, &g) in dq.iter().enumerate() {
+            let out = &mut dz[r * width..(r + 1) * width];
+            for &j in picked(r) {
+                let w_row = &weight[j as usize * width..(j as usize + 1) * width];
+                for (d, w) in out.iter_mut().zip(w_row) {
+                    *d += g * w;
+                }
             }
+            through_relu(out, &input[r * width..(r + 1) * width]);
         }
-        through_relu(out, &input[r * width..(r + 1) * width]);
-    }
+    })?;
     backward_from(net, &act, dz, layers - 2, Want::Weights, &mut grads)?;
     Ok((loss, grads))
 }
@@ -257,29 +282,37 @@ fn backward_from(
     let batch = dz.len() / sizes[top + 1];
     for i in (0..=top).rev() {
         let (fan_in, fan_out) = (sizes[i], sizes[i + 1]);
-        let dz_t = matrix(&dz, batch, fan_out)?;
-        if want == Want::Weights {
-            // The layer's input again as a tensor: keeping the forward pass's tensors alive
-            // instead measured slower (0.50 against 0.48 ms a step, five runs each).
-            let input = matrix(&act.layers[i], batch, fan_in)?;
-            grads[2 * i] = flat(&dz_t.t()?.matmul(&input)?)?;
+        let d_bias = (want == Want::Weights).then(|| {
             let mut d_bias = vec![0.0f32; fan_out];
             for row in dz.chunks(fan_out) {
                 for (b, d) in d_bias.iter_mut().zip(row) {
                     *b += d;
                 }
             }
+            d_bias
+        });
+        let dz_t = Tensor::from_vec(dz, (batch, fan_out), &Device::Cpu)?;
+        if let Some(d_bias) = d_bias {
+            // The layer's input again as a tensor: keeping the forward pass's tensors alive
+            // instead measured slower (0.50 against 0.48 ms a step, five runs each).
+            let input = matrix(&act.layers[i], batch, fan_in)?;
+            grads[2 * i] = flat(&dz_t.t()?.matmul(&input)?)?;
             grads[2 * i + 1] = d_bias;
             if i == 0 {
                 return Ok(Vec::new());
             }
         }
-        let mut dh = flat(&dz_t.matmul(vars[2 * i].as_tensor())?)?;
+        let dh = dz_t.matmul(vars[2 * i].as_tensor())?;
         if i == 0 {
-            return Ok(dh);
+            return flat(&dh);
         }
-        through_relu(&mut dh, &act.layers[i]);
-        dz = dh;
+        // dh through the ReLU, read out of the product in the same pass.
+        dz = with_values(&dh, |dh| {
+            dh.iter()
+                .zip(&act.layers[i])
+                .map(|(d, h)| through_relu_at(*d, *h))
+                .collect()
+        })?;
     }
     Ok(Vec::new())
 }
