@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use vavswarm_plant::energyplus::SimTime as PlantTime;
-use vavswarm_plant::energyplus::handoff::SPIN;
+use vavswarm_plant::energyplus::handoff::{SPIN, spin_turn};
 use vavswarm_proto::v1::{Header, SimTime};
 
 use crate::bus::{Bus, Incoming};
@@ -127,7 +127,7 @@ pub fn next_event(
         match events.try_recv() {
             Ok(event) => return Ok(event),
             Err(TryRecvError::Disconnected) => return Err(RecvTimeoutError::Disconnected),
-            Err(TryRecvError::Empty) if started.elapsed() < spin => std::thread::yield_now(),
+            Err(TryRecvError::Empty) if started.elapsed() < spin => spin_turn(),
             Err(TryRecvError::Empty) => break,
         }
     }

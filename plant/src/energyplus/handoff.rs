@@ -15,6 +15,20 @@ use std::time::{Duration, Instant};
 /// swarm's nodes wait for their next event this long too.
 pub const SPIN: Duration = Duration::from_millis(2);
 
+/// One turn of a waiting spin: a few pause instructions, then the core is yielded, so another
+/// runnable thread (a second run on the same cores) gets it and an idle core stays awake for
+/// the value that is about to come. The pauses spend less of the core the other thread is
+/// computing on than a bare yield loop's system calls do: a 59-day DQN training in process
+/// took 10.0–10.3 s with them against 10.9–11.2 s without (three runs each, alternating).
+/// The swarm's lock-step round was unchanged by them (p50 978–1,044 µs with, 984–1,086 µs
+/// without, over a January week, three runs each).
+pub fn spin_turn() {
+    for _ in 0..16 {
+        std::hint::spin_loop();
+    }
+    std::thread::yield_now();
+}
+
 /// A queue with one sender and one receiver; either side may close it.
 pub struct Handoff<T> {
     queue: Mutex<VecDeque<T>>,
@@ -63,9 +77,7 @@ impl<T> Handoff<T> {
             if self.closed.load(Ordering::Acquire) || start.elapsed() > SPIN {
                 break;
             }
-            // Not a busy spin: another runnable thread (a second run on the same cores) gets
-            // the core, and an idle core stays awake for the value that is about to come.
-            std::thread::yield_now();
+            spin_turn();
         }
         let mut queue = self.lock();
         loop {
