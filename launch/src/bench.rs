@@ -324,7 +324,12 @@ fn swarm(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
     let (steps, alone_s) = plant_alone(&engine, &prepared, out.join("alone"))?;
     eprintln!("  plant alone   {alone_s:.2} s");
     let run_dir = out.join("swarm");
-    let swarm_s = timed_launch(&scenario, crate::swarm::ControllerNode::default(), &run_dir)?;
+    let swarm_s = timed_launch(
+        &scenario,
+        crate::swarm::ControllerNode::default(),
+        &run_dir,
+        Harness::Swarm,
+    )?;
     eprintln!("  swarm         {swarm_s:.2} s");
     let plant: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run_dir.join("plant.json"))?)?;
@@ -386,9 +391,51 @@ struct DqnBench {
     ratio_to_plant_alone: f64,
     /// `dqn_swarm_s` scaled to a 365-day year of 5-minute steps.
     year_epoch_s_extrapolated: f64,
+    /// The same days in process (no bus).
+    in_process: InProcessEpoch,
+    /// The in-process training run scaled to a year.
+    year_epoch_in_process_s_extrapolated: f64,
     year_epoch_goal_s: f64,
     /// The controller's own account: decide and learning time per step, µs.
     controller: serde_json::Value,
+}
+
+/// A timed run and how often its comfort policies flipped: EnergyPlus sub-steps its HVAC
+/// after a flip, so the flips set much of a run's time.
+#[derive(Debug, Serialize)]
+struct TimedRun {
+    seconds: f64,
+    policy_flips: u64,
+}
+
+/// The epoch's days in process: the schedule, the DQN acting with no learning, the DQN
+/// training.
+#[derive(Debug, Serialize)]
+struct InProcessEpoch {
+    schedule: TimedRun,
+    dqn_acting: TimedRun,
+    dqn_training: TimedRun,
+}
+
+/// `seconds` with the policy flips of the run in `out/name`.
+fn timed_run(out: &std::path::Path, name: &str, seconds: f64) -> Result<TimedRun> {
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(
+        out.join(name).join("summary.json"),
+    )?)?;
+    let policy_flips = summary["kpis"]["episodes"][0]["signal_changes"]
+        .as_u64()
+        .with_context(|| format!("{name}/summary.json has no signal_changes"))?;
+    Ok(TimedRun {
+        seconds,
+        policy_flips,
+    })
+}
+
+/// How a timed launch runs: through the process swarm, or in one process with no bus.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Harness {
+    Swarm,
+    InProcess,
 }
 
 /// A swarm of `scenario` with `controller` run by `vavswarm launch` into `dir`: wall seconds.
@@ -396,6 +443,7 @@ fn timed_launch(
     scenario: &Scenario,
     controller: crate::swarm::ControllerNode,
     dir: &std::path::Path,
+    harness: Harness,
 ) -> Result<f64> {
     let file = crate::swarm::SwarmFile {
         name: format!("bench-{}", controller.kind),
@@ -406,9 +454,14 @@ fn timed_launch(
     let input = dir.with_extension("toml");
     std::fs::write(&input, toml::to_string_pretty(&file)?)?;
     let t = Instant::now();
-    let status = Command::new(std::env::current_exe()?)
+    let mut launch = Command::new(std::env::current_exe()?);
+    launch
         .args(["launch", "--quiet", "--json", "--out"])
-        .arg(dir)
+        .arg(dir);
+    if harness == Harness::InProcess {
+        launch.arg("--in-process");
+    }
+    let status = launch
         .arg(&input)
         .output()
         .context("cannot run vavswarm launch")?;
@@ -465,18 +518,47 @@ fn dqn(end: MonthDay, steps: u32, out: &std::path::Path, json: bool) -> Result<(
     let scenario = until(end);
     let prepared = scenario.prepare(&engine)?;
     let days = scenario.run_period.days();
-    eprintln!("bench: {days} days: the plant alone, the schedule's swarm, the DQN's swarm");
+    eprintln!(
+        "bench: {days} days: the plant alone, the schedule's and the DQN's swarms, then the \
+         same in process and the DQN acting with no learning"
+    );
     let (steps, plant_alone_s) = plant_alone(&engine, &prepared, out.join("alone"))?;
-    let schedule_swarm_s = timed_launch(
-        &scenario,
-        crate::swarm::ControllerNode::default(),
-        &out.join("schedule"),
-    )?;
+    let schedule = crate::swarm::ControllerNode::default();
     let dqn_controller = crate::swarm::ControllerNode {
         kind: "dqn".into(),
         ..Default::default()
     };
-    let dqn_swarm_s = timed_launch(&scenario, dqn_controller, &out.join("dqn"))?;
+    // What EnergyPlus costs under the DQN's own actions: the same network and exploration,
+    // no gradient step. An epoch cannot be faster than this.
+    let acting_only = crate::swarm::ControllerNode {
+        dqn: Some(vavswarm_agents::dqn::DqnConfig {
+            gradient_steps_per_step: 0,
+            ..Default::default()
+        }),
+        ..dqn_controller.clone()
+    };
+    let time = |controller: &crate::swarm::ControllerNode, name: &str, harness| {
+        timed_launch(&scenario, controller.clone(), &out.join(name), harness)
+    };
+    let schedule_swarm_s = time(&schedule, "schedule", Harness::Swarm)?;
+    let dqn_swarm_s = time(&dqn_controller, "dqn", Harness::Swarm)?;
+    let in_process = InProcessEpoch {
+        schedule: timed_run(
+            out,
+            "schedule-in-process",
+            time(&schedule, "schedule-in-process", Harness::InProcess)?,
+        )?,
+        dqn_acting: timed_run(
+            out,
+            "dqn-acting-in-process",
+            time(&acting_only, "dqn-acting-in-process", Harness::InProcess)?,
+        )?,
+        dqn_training: timed_run(
+            out,
+            "dqn-in-process",
+            time(&dqn_controller, "dqn-in-process", Harness::InProcess)?,
+        )?,
+    };
     let controller: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("dqn/controller.json"))?)?;
     let report = DqnBench {
@@ -491,6 +573,9 @@ fn dqn(end: MonthDay, steps: u32, out: &std::path::Path, json: bool) -> Result<(
         ratio_to_schedule_swarm: dqn_swarm_s / schedule_swarm_s,
         ratio_to_plant_alone: dqn_swarm_s / plant_alone_s,
         year_epoch_s_extrapolated: dqn_swarm_s * YEAR_STEPS / steps.max(1) as f64,
+        year_epoch_in_process_s_extrapolated: in_process.dqn_training.seconds * YEAR_STEPS
+            / steps.max(1) as f64,
+        in_process,
         year_epoch_goal_s: 45.0,
         controller: serde_json::json!({
             "decide_us": controller["decide_us"],
@@ -546,6 +631,24 @@ fn dqn(end: MonthDay, steps: u32, out: &std::path::Path, json: bool) -> Result<(
     println!(
         "  a year's epoch, extrapolated    {:>8.0}           (goal <= {} s)",
         report.year_epoch_s_extrapolated, report.year_epoch_goal_s
+    );
+    let p = &report.in_process;
+    println!("in process, same days             seconds   ratio   policy flips");
+    for (name, run) in [
+        ("schedule", &p.schedule),
+        ("DQN acting, no learning", &p.dqn_acting),
+        ("DQN training", &p.dqn_training),
+    ] {
+        println!(
+            "  {name:<31} {:>8.2}  {:>6.2}   {:>12}",
+            run.seconds,
+            run.seconds / p.schedule.seconds,
+            run.policy_flips
+        );
+    }
+    println!(
+        "  a year's epoch, extrapolated    {:>8.0}           (goal <= {} s)",
+        report.year_epoch_in_process_s_extrapolated, report.year_epoch_goal_s
     );
     Ok(())
 }

@@ -45,7 +45,10 @@ fn steps_are_twelve_an_hour_with_no_sizing_or_warmup_steps() {
     assert_eq!(summary.zones.len(), 6);
     // Binding the zones asks for each handle once: a second request of an actuator handle
     // is one of EnergyPlus's warnings, twelve of them in every run.
-    assert_eq!(summary.warnings, 0, "EnergyPlus warned about the plant's run");
+    assert_eq!(
+        summary.warnings, 0,
+        "EnergyPlus warned about the plant's run"
+    );
 }
 
 #[test]
