@@ -10,16 +10,16 @@ use std::sync::{Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 /// How long a receiver spins before it sleeps: longer than one EnergyPlus step (190–330 µs
-/// here), one DQN gradient step (p50 370–550 µs in a run) and one lock-step round of the
+/// here), one DQN gradient step (p50 330–550 µs in a run) and one lock-step round of the
 /// swarm (about 1 ms), so no side of a step-by-step exchange sleeps in a steady run. The
 /// swarm's nodes wait for their next event this long too.
 pub const SPIN: Duration = Duration::from_millis(2);
 
 /// One turn of a waiting spin: a few pause instructions, then the core is yielded, so another
 /// runnable thread (a second run on the same cores) gets it and an idle core stays awake for
-/// the value that is about to come. The pauses spend less of the core the other thread is
-/// computing on than a bare yield loop's system calls do: a 59-day DQN training in process
-/// took 10.0–10.3 s with them against 10.9–11.2 s without (three runs each, alternating).
+/// the value that is about to come. With the pauses a 59-day DQN training in process took
+/// 10.0–10.3 s, with a bare yield loop 10.9–11.2 s (three runs each, alternating; fewer
+/// system calls are the likely reason, not a proven one).
 /// The swarm's lock-step round was unchanged by them (p50 978–1,044 µs with, 984–1,086 µs
 /// without, over a January week, three runs each).
 pub fn spin_turn() {
