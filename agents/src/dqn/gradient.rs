@@ -408,6 +408,17 @@ mod tests {
     }
 
     #[test]
+    fn values_are_read_in_place_or_copied_in_row_major_order() {
+        let t =
+            Tensor::from_slice(&[1.0f32, 2.0, 3.0, 4.0, 5.0, 6.0], (2, 3), &Device::Cpu).unwrap();
+        let sum = with_values(&t, |v| v.iter().sum::<f32>()).unwrap();
+        assert_eq!(sum, 21.0);
+        // A transposed view is not contiguous: its values come copied, in its own order.
+        let seen = with_values(&t.t().unwrap(), <[f32]>::to_vec).unwrap();
+        assert_eq!(seen, vec![1.0, 4.0, 2.0, 5.0, 3.0, 6.0]);
+    }
+
+    #[test]
     fn gradients_equal_candles_autograd() {
         case(&[14, 128, 128, 64], 128, 1, 1); // the paper's joint head
         case(&[14, 128, 128, 12], 128, 6, 2); // a per-zone head: six outputs per row
