@@ -542,22 +542,13 @@ fn dqn(end: MonthDay, steps: u32, out: &std::path::Path, json: bool) -> Result<(
     };
     let schedule_swarm_s = time(&schedule, "schedule", Harness::Swarm)?;
     let dqn_swarm_s = time(&dqn_controller, "dqn", Harness::Swarm)?;
+    let in_process = |controller: &crate::swarm::ControllerNode, name: &str| {
+        timed_run(out, name, time(controller, name, Harness::InProcess)?)
+    };
     let in_process = InProcessEpoch {
-        schedule: timed_run(
-            out,
-            "schedule-in-process",
-            time(&schedule, "schedule-in-process", Harness::InProcess)?,
-        )?,
-        dqn_acting: timed_run(
-            out,
-            "dqn-acting-in-process",
-            time(&acting_only, "dqn-acting-in-process", Harness::InProcess)?,
-        )?,
-        dqn_training: timed_run(
-            out,
-            "dqn-in-process",
-            time(&dqn_controller, "dqn-in-process", Harness::InProcess)?,
-        )?,
+        schedule: in_process(&schedule, "schedule-in-process")?,
+        dqn_acting: in_process(&acting_only, "dqn-acting-in-process")?,
+        dqn_training: in_process(&dqn_controller, "dqn-in-process")?,
     };
     let controller: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("dqn/controller.json"))?)?;

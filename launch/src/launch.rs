@@ -50,18 +50,11 @@ pub struct LaunchArgs {
 /// Sets `interrupted` once this process's parent has gone; returns the flag that says so.
 fn stop_with_parent(interrupted: Arc<AtomicBool>) -> Arc<AtomicBool> {
     let orphaned = Arc::new(AtomicBool::new(false));
-    #[cfg(unix)]
-    {
-        let flag = orphaned.clone();
-        let parent = std::os::unix::process::parent_id();
-        std::thread::spawn(move || {
-            while std::os::unix::process::parent_id() == parent {
-                std::thread::sleep(Duration::from_millis(200));
-            }
-            flag.store(true, Ordering::SeqCst);
-            interrupted.store(true, Ordering::SeqCst);
-        });
-    }
+    let flag = orphaned.clone();
+    crate::nodes::when_parent_exits(Duration::from_millis(200), move || {
+        flag.store(true, Ordering::SeqCst);
+        interrupted.store(true, Ordering::SeqCst);
+    });
     orphaned
 }
 

@@ -48,24 +48,29 @@ pub struct NodeArgs {
     pub zone: Option<u32>,
 }
 
-/// Ends this process if the one that started it goes away (a launcher killed with SIGKILL
-/// cannot stop its nodes itself, and a plant left alone would step on for a year).
-#[cfg(unix)]
-fn exit_with_parent() {
-    let parent = std::os::unix::process::parent_id();
-    std::thread::spawn(move || {
-        loop {
-            std::thread::sleep(Duration::from_millis(500));
-            if std::os::unix::process::parent_id() != parent {
-                // No logging: the output went to the launcher, and that pipe is broken now.
-                std::process::exit(3);
+/// Runs `then` on a thread of its own once the process that started this one has gone
+/// (looked at every `every`); never, where there is no parent id to watch.
+pub fn when_parent_exits(every: Duration, then: impl FnOnce() + Send + 'static) {
+    #[cfg(unix)]
+    {
+        let parent = std::os::unix::process::parent_id();
+        std::thread::spawn(move || {
+            while std::os::unix::process::parent_id() == parent {
+                std::thread::sleep(every);
             }
-        }
-    });
+            then();
+        });
+    }
+    #[cfg(not(unix))]
+    let _ = (every, then);
 }
 
-#[cfg(not(unix))]
-fn exit_with_parent() {}
+/// Ends this process if the one that started it goes away (a launcher killed with SIGKILL
+/// cannot stop its nodes itself, and a plant left alone would step on for a year).
+fn exit_with_parent() {
+    // No logging: the output went to the launcher, and that pipe is broken now.
+    when_parent_exits(Duration::from_millis(500), || std::process::exit(3));
+}
 
 /// Runs one node until its episode ends.
 pub fn run(args: NodeArgs) -> Result<()> {
