@@ -14,6 +14,7 @@ use vavswarm_plant::scenario::{MonthDay, RunPeriod, Scenario};
 use crate::baseline::schedule_actuation;
 use crate::nodes::cpu::ProcessCpu;
 use crate::output::{print_json, write_json};
+use crate::swarm::BusMode;
 
 #[derive(Args)]
 pub struct BenchArgs {
@@ -261,15 +262,23 @@ struct SwarmBench {
     days: u32,
     steps: u64,
     plant_alone_s: f64,
+    goal_ratio: f64,
+    goal_p50_us: f64,
+    /// The swarm on each bus: the mesh (the default), then through the router.
+    swarms: Vec<SwarmRun>,
+}
+
+/// The same days through the swarm on one kind of bus.
+#[derive(Debug, Serialize)]
+struct SwarmRun {
+    bus: BusMode,
     swarm_s: f64,
     ratio: f64,
-    goal_ratio: f64,
     /// Time the plant waits for the six zones' actuations after publishing a step, µs: the
     /// lock-step round trip plant -> zone -> controller -> zone -> plant.
     round_trip_p50_us: f64,
     round_trip_p99_us: f64,
-    goal_p50_us: f64,
-    /// What each process cost per control step (the launcher hosts the router).
+    /// What each process cost per control step (the launcher hosts the router or its peer).
     cpu_per_step: Vec<NodeCost>,
 }
 
@@ -323,56 +332,80 @@ fn swarm(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
 
     let (steps, alone_s) = plant_alone(&engine, &prepared, out.join("alone"))?;
     eprintln!("  plant alone   {alone_s:.2} s");
-    let run_dir = out.join("swarm");
-    let swarm_s = timed_launch(
-        &scenario,
-        crate::swarm::ControllerNode::default(),
-        &run_dir,
-        Harness::Swarm,
-    )?;
-    eprintln!("  swarm         {swarm_s:.2} s");
-    let plant: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(run_dir.join("plant.json"))?)?;
+    let mut swarms = Vec::new();
+    for bus in [BusMode::Mesh, BusMode::Router] {
+        let name = format!("{bus:?}").to_lowercase();
+        let run_dir = out.join(format!("swarm-{name}"));
+        let swarm_s = timed_launch(
+            &scenario,
+            crate::swarm::ControllerNode::default(),
+            &run_dir,
+            Harness::Swarm(bus),
+        )?;
+        eprintln!("  swarm, {name:<6} {swarm_s:.2} s");
+        let plant: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(run_dir.join("plant.json"))?)?;
+        swarms.push(SwarmRun {
+            bus,
+            swarm_s,
+            ratio: swarm_s / alone_s,
+            round_trip_p50_us: plant["barrier_wait_p50_us"].as_f64().unwrap_or(f64::NAN),
+            round_trip_p99_us: plant["barrier_wait_p99_us"].as_f64().unwrap_or(f64::NAN),
+            cpu_per_step: cpu_per_step(&run_dir, steps),
+        });
+    }
     let report = SwarmBench {
         days: scenario.run_period.days(),
         steps,
         plant_alone_s: alone_s,
-        swarm_s,
-        ratio: swarm_s / alone_s,
         goal_ratio: 1.5,
-        round_trip_p50_us: plant["barrier_wait_p50_us"].as_f64().unwrap_or(f64::NAN),
-        round_trip_p99_us: plant["barrier_wait_p99_us"].as_f64().unwrap_or(f64::NAN),
         goal_p50_us: 100.0,
-        cpu_per_step: cpu_per_step(&run_dir, steps),
+        swarms,
     };
     write_json(&out.join("bench-swarm.json"), &report)?;
     if json {
         return print_json(&report);
     }
-    println!("{:<34} {:>9} {:>8}", "run", "seconds", "ratio");
+    println!(
+        "{:<34} {:>9} {:>8} {:>9} {:>9}",
+        "run", "seconds", "ratio", "round p50", "p99 (us)"
+    );
     println!(
         "{:<34} {:>9.2} {:>8}",
         "plant alone (schedule actuated)", alone_s, "1.00"
     );
+    for run in &report.swarms {
+        println!(
+            "{:<34} {:>9.2} {:>8.2} {:>9.0} {:>9.0}",
+            format!("swarm, {:?} bus (lock-step)", run.bus).to_lowercase(),
+            run.swarm_s,
+            run.ratio,
+            run.round_trip_p50_us,
+            run.round_trip_p99_us
+        );
+    }
     println!(
-        "{:<34} {:>9.2} {:>8.2}",
-        "swarm (9 processes, lock-step)", swarm_s, report.ratio
+        "goals: swarm <= {:.1}x the plant alone, round p50 <= {:.0} us",
+        report.goal_ratio, report.goal_p50_us
     );
-    println!(
-        "lock-step round trip: p50 {:.0} us, p99 {:.0} us (goal p50 <= {:.0} us); swarm goal <= {:.1}x",
-        report.round_trip_p50_us, report.round_trip_p99_us, report.goal_p50_us, report.goal_ratio
-    );
-    println!(
-        "{:<34} {:>9} {:>8}",
-        "per control step", "CPU us", "switches"
-    );
-    for cost in &report.cpu_per_step {
+    for run in &report.swarms {
+        print_costs(
+            &format!("{:?} bus, per control step", run.bus).to_lowercase(),
+            &run.cpu_per_step,
+        );
+    }
+    Ok(())
+}
+
+/// Each process's CPU time and context switches per control step, as a table.
+fn print_costs(title: &str, costs: &[NodeCost]) {
+    println!("{:<34} {:>9} {:>8}", title, "CPU us", "switches");
+    for cost in costs {
         println!(
             "{:<34} {:>9.0} {:>8.1}",
             cost.node, cost.cpu_us, cost.switches
         );
     }
-    Ok(())
 }
 
 #[derive(Debug, Serialize)]
@@ -434,7 +467,7 @@ fn timed_run(out: &std::path::Path, name: &str, seconds: f64) -> Result<TimedRun
 /// How a timed launch runs: through the process swarm, or in one process with no bus.
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Harness {
-    Swarm,
+    Swarm(BusMode),
     InProcess,
 }
 
@@ -449,6 +482,13 @@ fn timed_launch(
         name: format!("bench-{}", controller.kind),
         scenario: scenario.clone(),
         controller,
+        bus: crate::swarm::BusConfig {
+            mode: match harness {
+                Harness::Swarm(mode) => mode,
+                Harness::InProcess => BusMode::default(),
+            },
+            ..Default::default()
+        },
         ..toml::from_str("")?
     };
     let input = dir.with_extension("toml");
@@ -540,8 +580,8 @@ fn dqn(end: MonthDay, steps: u32, out: &std::path::Path, json: bool) -> Result<(
     let time = |controller: &crate::swarm::ControllerNode, name: &str, harness| {
         timed_launch(&scenario, controller.clone(), &out.join(name), harness)
     };
-    let schedule_swarm_s = time(&schedule, "schedule", Harness::Swarm)?;
-    let dqn_swarm_s = time(&dqn_controller, "dqn", Harness::Swarm)?;
+    let schedule_swarm_s = time(&schedule, "schedule", Harness::Swarm(BusMode::default()))?;
+    let dqn_swarm_s = time(&dqn_controller, "dqn", Harness::Swarm(BusMode::default()))?;
     let in_process = |controller: &crate::swarm::ControllerNode, name: &str| {
         timed_run(out, name, time(controller, name, Harness::InProcess)?)
     };

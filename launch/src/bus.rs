@@ -7,7 +7,7 @@ use std::collections::HashMap;
 use std::sync::Mutex;
 use std::sync::mpsc::Sender;
 
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result, anyhow, bail};
 use vavswarm_proto::v1::*;
 use vavswarm_proto::{Keys, Message, Topic};
 use zenoh::Wait;
@@ -79,6 +79,98 @@ pub fn start_router(endpoint: &str, low_latency: bool) -> Result<zenoh::Session>
         .map_err(|e| anyhow!("cannot start the zenoh router on {endpoint}: {e}"))
 }
 
+/// A mesh peer's zenoh config: listening on `listen`, linking to each of `peers`, and to no
+/// one else (no scouting: without it two peers that found each other could both connect, and
+/// zenoh then closed both links). Each pair of peers is linked by exactly one of them, so the
+/// launcher hands each node the endpoints of the nodes started before it; a peer whose link
+/// drops keeps dialling that endpoint, so a restarted node is linked again.
+fn mesh_config(
+    id: &str,
+    listen: &str,
+    peers: &[MeshPeer],
+    low_latency: bool,
+) -> Result<zenoh::Config> {
+    let mut config = base_config("peer", low_latency)?;
+    let quoted = |endpoints: &[String]| {
+        let quoted: Vec<String> = endpoints.iter().map(|e| format!("\"{e}\"")).collect();
+        format!("[{}]", quoted.join(","))
+    };
+    for (key, value) in [
+        // Off altogether: with gossip on, even with no autoconnect, 8 launches in 20 had a
+        // pair of peers that never linked. (Each peer then warns once that it "cannot
+        // de-duplicate data traversing region gateways": there are none here.)
+        ("scouting/gossip/enabled", "false".to_string()),
+        // `join_mesh` waits for the links itself, naming any that do not come up.
+        (
+            "open/return_conditions/connect_scouted",
+            "false".to_string(),
+        ),
+        ("id", format!("\"{id}\"")),
+        ("listen/endpoints", quoted(&[listen.to_string()])),
+        (
+            "connect/endpoints",
+            quoted(&peers.iter().map(|p| p.endpoint.clone()).collect::<Vec<_>>()),
+        ),
+        // Dial again soon: the peer may be starting, or restarting after a crash.
+        (
+            "connect/retry",
+            "{ period_init_ms: 20, period_max_ms: 500, period_increase_factor: 2 }".to_string(),
+        ),
+    ] {
+        config
+            .insert_json5(key, &value)
+            .map_err(|e| anyhow!("zenoh config {key} = {value}: {e}"))?;
+    }
+    Ok(config)
+}
+
+/// One node of a mesh as the others know it: its zenoh id (the launcher hands them out, so a
+/// node can tell which of its links are up) and where it listens.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MeshPeer {
+    pub id: String,
+    pub endpoint: String,
+}
+
+impl MeshPeer {
+    /// The ids of a launch's mesh: `count` of them, distinct from any other launch's.
+    pub fn ids(count: usize) -> Vec<String> {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64);
+        // Nonzero leading digit; the process id tells apart launches in the same instant.
+        let base = (nanos ^ u64::from(std::process::id()).rotate_left(40)) | (1 << 63);
+        (0..count).map(|i| format!("{base:016x}{i:04x}")).collect()
+    }
+}
+
+impl std::fmt::Display for MeshPeer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}@{}", self.id, self.endpoint)
+    }
+}
+
+impl std::str::FromStr for MeshPeer {
+    type Err = anyhow::Error;
+    fn from_str(s: &str) -> Result<Self> {
+        let (id, endpoint) = s
+            .split_once('@')
+            .ok_or_else(|| anyhow!("a mesh peer is <zenoh id>@<endpoint>, not {s:?}"))?;
+        Ok(MeshPeer {
+            id: id.to_string(),
+            endpoint: endpoint.to_string(),
+        })
+    }
+}
+
+/// Starts the launcher's own mesh peer (`me`); the nodes link to it.
+pub fn start_mesh_peer(me: &MeshPeer, low_latency: bool) -> Result<zenoh::Session> {
+    let endpoint = &me.endpoint;
+    zenoh::open(mesh_config(&me.id, endpoint, &[], low_latency)?)
+        .wait()
+        .map_err(|e| anyhow!("cannot listen on {endpoint} for the swarm's mesh: {e}"))
+}
+
 /// A free TCP port on loopback, for the router.
 pub fn free_loopback_port() -> Result<u16> {
     let listener = std::net::TcpListener::bind("127.0.0.1:0").context("no free loopback port")?;
@@ -108,6 +200,48 @@ impl Bus {
         let session = zenoh::open(config)
             .wait()
             .map_err(|e| anyhow!("cannot reach the swarm's zenoh router at {endpoint}: {e}"))?;
+        Bus::attach(session, run_id)
+    }
+
+    /// Joins a mesh as peer `me`, linked to each of `peers`; returns once every one of those
+    /// links is up, so that a node declared alive after it can reach, and be reached by,
+    /// every node started before it.
+    pub fn join_mesh(
+        me: &MeshPeer,
+        peers: &[MeshPeer],
+        run_id: &str,
+        low_latency: bool,
+        within: std::time::Duration,
+    ) -> Result<Bus> {
+        Keys::new(run_id)?;
+        let session = zenoh::open(mesh_config(&me.id, &me.endpoint, peers, low_latency)?)
+            .wait()
+            .map_err(|e| anyhow!("cannot join the swarm's mesh on {}: {e}", me.endpoint))?;
+        let deadline = std::time::Instant::now() + within;
+        loop {
+            let linked: Vec<String> = session
+                .info()
+                .peers_zid()
+                .wait()
+                .map(|id| id.to_string())
+                .collect();
+            let missing: Vec<String> = peers
+                .iter()
+                .filter(|p| !linked.contains(&p.id))
+                .map(|p| p.endpoint.clone())
+                .collect();
+            if missing.is_empty() {
+                break;
+            }
+            if std::time::Instant::now() >= deadline {
+                bail!(
+                    "no mesh link to {} within {:.0} s (the nodes started before this one listen there): see their logs in the run folder",
+                    missing.join(", "),
+                    within.as_secs_f64()
+                );
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
         Bus::attach(session, run_id)
     }
 

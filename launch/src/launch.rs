@@ -15,8 +15,8 @@ use clap::Args;
 use vavswarm_proto::Topic;
 use vavswarm_proto::v1::{EpisodeControl, Header, episode_control};
 
-use crate::bus::{self, Bus, Incoming};
-use crate::swarm::{Restart, SwarmFile};
+use crate::bus::{self, Bus, Incoming, MeshPeer};
+use crate::swarm::{BusMode, Restart, SwarmFile};
 
 #[derive(Args, Debug)]
 pub struct LaunchArgs {
@@ -235,40 +235,71 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         swarm.bus.port
     };
     let endpoint = format!("tcp/{}:{port}", swarm.bus.host);
-    let router = bus::start_router(&endpoint, swarm.bus.low_latency)?;
+    let mesh = swarm.bus.mode == BusMode::Mesh;
+    // The launcher's peer first, then one per node, in the order they start.
+    let mesh_ids = MeshPeer::ids(if mesh {
+        2 + swarm.zones.count as usize + 2
+    } else {
+        0
+    });
+    let launcher_peer = MeshPeer {
+        id: mesh_ids.first().cloned().unwrap_or_default(),
+        endpoint: endpoint.clone(),
+    };
+    let session = if mesh {
+        bus::start_mesh_peer(&launcher_peer, swarm.bus.low_latency)?
+    } else {
+        bus::start_router(&endpoint, swarm.bus.low_latency)?
+    };
     eprintln!(
-        "vavswarm: run {run_id}, router on {endpoint}, run folder {}",
+        "vavswarm: run {run_id}, {} on {endpoint}, run folder {}",
+        if mesh { "mesh" } else { "router" },
         run_dir.display()
     );
 
-    let base = |kind: &str| {
-        vec![
-            "node".to_string(),
-            kind.to_string(),
-            "--swarm".into(),
-            resolved.display().to_string(),
-            "--endpoint".into(),
-            endpoint.clone(),
-        ]
-    };
-    let mut nodes = vec![Node::new(
-        "recorder".into(),
-        base("recorder"),
-        swarm.recorder.restart,
-    )];
+    // The plant starts last: it waits for everyone else.
+    let mut roles = vec![("recorder".to_string(), vec![], swarm.recorder.restart)];
     if swarm.controller.kind != "none" {
-        nodes.push(Node::new(
-            "controller".into(),
-            base("controller"),
-            swarm.controller.restart,
-        ));
+        roles.push(("controller".into(), vec![], swarm.controller.restart));
     }
     for i in 0..swarm.zones.count {
-        let mut args = base("zone");
-        args.extend(["--zone".to_string(), i.to_string()]);
-        nodes.push(Node::new(format!("zone-{i}"), args, swarm.zones.restart));
+        let zone = vec!["--zone".to_string(), i.to_string()];
+        roles.push((format!("zone-{i}"), zone, swarm.zones.restart));
     }
-    nodes.push(Node::new("plant".into(), base("plant"), Restart::Never));
+    roles.push(("plant".into(), vec![], Restart::Never));
+    // In a mesh each node listens on a port of its own (the same one when it restarts) and
+    // links to the launcher and to every node started before it.
+    let listens = mesh_ids
+        .iter()
+        .skip(1)
+        .take(roles.len())
+        .map(|id| {
+            Ok(MeshPeer {
+                id: id.clone(),
+                endpoint: format!("tcp/{}:{}", swarm.bus.host, bus::free_loopback_port()?),
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let mut nodes = Vec::new();
+    for (index, (name, extra, restart)) in roles.into_iter().enumerate() {
+        let kind = name.split('-').next().unwrap_or(&name).to_string();
+        let mut args = vec![
+            "node".to_string(),
+            kind,
+            "--swarm".into(),
+            resolved.display().to_string(),
+        ];
+        if mesh {
+            args.extend(["--listen".to_string(), listens[index].to_string()]);
+            for peer in std::iter::once(&launcher_peer).chain(&listens[..index]) {
+                args.extend(["--peer".to_string(), peer.to_string()]);
+            }
+        } else {
+            args.extend(["--endpoint".to_string(), endpoint.clone()]);
+        }
+        args.extend(extra);
+        nodes.push(Node::new(name, args, restart));
+    }
 
     let logs = Logs {
         dir: log_dir,
@@ -278,7 +309,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
     // The launcher's own view of the run (progress from the site observations, the stop
     // request) goes through the router's session: no extra connection, no extra hop.
     let (tx, events) = channel();
-    let mut watcher = Bus::attach(router, &run_id)?;
+    let mut watcher = Bus::attach(session, &run_id)?;
     watcher.subscribe(&watcher.keys.key(&Topic::Site), tx)?;
     let days = swarm.scenario.run_period.days();
     let progress = crate::baseline::day_progress(days, &run_id, !args.json);

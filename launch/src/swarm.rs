@@ -42,10 +42,27 @@ fn default_name() -> String {
     "swarm".into()
 }
 
+/// How the swarm's nodes reach each other.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BusMode {
+    /// Every node a client of one router the launcher starts: outside gateways and
+    /// controllers join by connecting to it.
+    Router,
+    /// Every node a zenoh peer linked to every other (a full mesh of explicit loopback
+    /// endpoints the launcher hands out; no router hop, no scouting). Only the launcher's own
+    /// nodes take part.
+    #[default]
+    Mesh,
+}
+
 /// Where the zenoh router listens.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BusConfig {
+    /// Router (the default) or mesh.
+    #[serde(default)]
+    pub mode: BusMode,
     /// Loopback address of the router the launcher starts.
     #[serde(default = "default_host")]
     pub host: String,
@@ -70,6 +87,7 @@ fn default_host() -> String {
 impl Default for BusConfig {
     fn default() -> Self {
         BusConfig {
+            mode: BusMode::default(),
             host: default_host(),
             port: 0,
             low_latency: default_low_latency(),

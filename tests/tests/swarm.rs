@@ -143,6 +143,27 @@ fn the_baseline_swarm_uses_the_energy_of_the_plant_alone() {
 }
 
 #[test]
+fn the_router_bus_and_the_mesh_carry_the_same_records() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut csv = Vec::new();
+    for mode in ["router", "mesh"] {
+        let out = dir.path().join(mode);
+        let swarm = swarm_file(dir.path(), mode, "", &format!("[bus]\nmode = \"{mode}\"\n"));
+        let (output, report) = finished(launch(&swarm, &out).spawn().unwrap());
+        assert!(output.status.success(), "{mode}: {report}");
+        assert_eq!(report["plant"]["missed_zone_steps"], 0, "{mode}: {report}");
+        let resolved = std::fs::read_to_string(out.join("swarm.toml")).unwrap();
+        assert!(
+            resolved.contains(&format!("mode = \"{mode}\"")),
+            "{resolved}"
+        );
+        csv.push(std::fs::read_to_string(out.join("steps.csv")).unwrap());
+    }
+    assert_eq!(csv[0].lines().count() as u64, STEPS + 1);
+    assert!(csv[0] == csv[1], "the two buses' steps.csv differ");
+}
+
+#[test]
 fn a_killed_zone_process_is_restarted_and_the_records_stay_complete() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
@@ -255,6 +276,17 @@ fn foreign_run_ids_and_garbage_payloads_are_ignored_and_counted() {
         .unwrap();
     let session = zenoh::open(config).wait().unwrap();
     let keys = Keys::new(&run_id).unwrap();
+    // An outside session hears the swarm too (a gateway or a controller of someone else's
+    // would): the launcher's endpoint relays the nodes' messages to it.
+    let heard = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let counter = heard.clone();
+    let _listener = session
+        .declare_subscriber(keys.key(&Topic::Site))
+        .callback(move |_| {
+            counter.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        })
+        .wait()
+        .unwrap();
     let stranger = ZoneSensors {
         header: Some(Header {
             run_id: "someone-else".into(),
@@ -284,7 +316,15 @@ fn foreign_run_ids_and_garbage_payloads_are_ignored_and_counted() {
             .wait()
             .unwrap();
     }
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while heard.load(std::sync::atomic::Ordering::Relaxed) < 10 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(10));
+    }
     drop(session);
+    assert!(
+        heard.load(std::sync::atomic::Ordering::Relaxed) >= 10,
+        "the outside session heard no site observations"
+    );
 
     let (output, report) = finished(child);
     assert!(output.status.success(), "{report}");

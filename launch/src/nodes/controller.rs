@@ -117,9 +117,9 @@ pub(crate) fn finish(
     write_json(&run_dir.join("controller.json"), &report)
 }
 
-pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
+pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
     let mut controller = controller_of(swarm)?;
-    let (run_id, mut bus, tx, events) = super::join(swarm, endpoint)?;
+    let (run_id, mut bus, tx, events) = super::join(swarm, link)?;
     bus.subscribe(&bus.keys.key(&Topic::Site), tx.clone())?;
     bus.subscribe(&bus.keys.all_zones("state"), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx)?;

@@ -18,7 +18,7 @@ use vavswarm_plant::energyplus::SimTime as PlantTime;
 use vavswarm_plant::energyplus::handoff::{SPIN, spin_turn};
 use vavswarm_proto::v1::{Header, SimTime};
 
-use crate::bus::{Bus, Incoming};
+use crate::bus::{Bus, Incoming, MeshPeer};
 use crate::swarm::SwarmFile;
 
 /// Weekday working hours of the paper's KPIs: 08:00 to 17:00.
@@ -41,8 +41,16 @@ pub struct NodeArgs {
     #[arg(long)]
     pub swarm: PathBuf,
     /// The zenoh router to join, e.g. tcp/127.0.0.1:7447.
+    #[arg(long, conflicts_with = "listen")]
+    pub endpoint: Option<String>,
+    /// In a mesh: this node's zenoh id and where it listens for the nodes started after it,
+    /// as <id>@<endpoint>.
     #[arg(long)]
-    pub endpoint: String,
+    pub listen: Option<MeshPeer>,
+    /// In a mesh: a node started before this one, to link to, as <id>@<endpoint> (once per
+    /// node).
+    #[arg(long)]
+    pub peer: Vec<MeshPeer>,
     /// The zone index (zone nodes only).
     #[arg(long)]
     pub zone: Option<u32>,
@@ -72,32 +80,51 @@ fn exit_with_parent() {
     when_parent_exits(Duration::from_millis(500), || std::process::exit(3));
 }
 
+/// How a node joins its swarm's bus.
+#[derive(Debug, Clone)]
+pub enum Link {
+    /// As a client of the router at this endpoint.
+    Router(String),
+    /// As mesh peer `me`, linked to each of `peers`.
+    Mesh { me: MeshPeer, peers: Vec<MeshPeer> },
+}
+
+impl NodeArgs {
+    fn link(&self) -> Result<Link> {
+        Ok(match (&self.endpoint, &self.listen) {
+            (Some(endpoint), None) => Link::Router(endpoint.clone()),
+            (None, Some(me)) => Link::Mesh {
+                me: me.clone(),
+                peers: self.peer.clone(),
+            },
+            _ => {
+                bail!("a node needs either --endpoint <router> or --listen <endpoint> with --peer")
+            }
+        })
+    }
+}
+
 /// Runs one node until its episode ends.
 pub fn run(args: NodeArgs) -> Result<()> {
     exit_with_parent();
     let swarm = SwarmFile::load(&args.swarm)?;
+    let link = args.link()?;
     let run_dir = args.swarm.parent().map(PathBuf::from).unwrap_or_default();
     let (name, outcome) = match args.kind {
-        NodeKind::Plant => (
-            "plant".to_string(),
-            plant::run(&swarm, &run_dir, &args.endpoint),
-        ),
+        NodeKind::Plant => ("plant".to_string(), plant::run(&swarm, &run_dir, &link)),
         NodeKind::Zone => {
             let Some(zone) = args.zone else {
                 bail!("a zone node needs --zone <index>")
             };
-            (
-                format!("zone-{zone}"),
-                zone::run(&swarm, zone, &args.endpoint),
-            )
+            (format!("zone-{zone}"), zone::run(&swarm, zone, &link))
         }
         NodeKind::Controller => (
             "controller".to_string(),
-            controller::run(&swarm, &run_dir, &args.endpoint),
+            controller::run(&swarm, &run_dir, &link),
         ),
         NodeKind::Recorder => (
             "recorder".to_string(),
-            recorder::run(&swarm, &run_dir, &args.endpoint),
+            recorder::run(&swarm, &run_dir, &link),
         ),
     };
     cpu::record(&run_dir, &name);
@@ -108,14 +135,20 @@ pub fn run(args: NodeArgs) -> Result<()> {
 /// deliver to (sender and the node's receiving end).
 pub fn join(
     swarm: &SwarmFile,
-    endpoint: &str,
+    link: &Link,
 ) -> Result<(String, Bus, Sender<Incoming>, Receiver<Incoming>)> {
     let run_id = swarm
         .run_id
         .clone()
         .context("the swarm file has no run id")?;
     let (tx, events) = std::sync::mpsc::channel();
-    let bus = Bus::connect(endpoint, &run_id, swarm.bus.low_latency)?;
+    let low_latency = swarm.bus.low_latency;
+    let bus = match link {
+        Link::Router(endpoint) => Bus::connect(endpoint, &run_id, low_latency)?,
+        Link::Mesh { me, peers } => {
+            Bus::join_mesh(me, peers, &run_id, low_latency, swarm.timeouts.startup())?
+        }
+    };
     Ok((run_id, bus, tx, events))
 }
 

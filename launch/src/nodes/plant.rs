@@ -283,8 +283,8 @@ pub fn step_messages(run_id: &str, obs: &Observation) -> (SiteObservation, Vec<Z
 }
 
 /// Runs the plant node until the episode ends; writes `plant.json` into `run_dir`.
-pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
-    let (run_id, mut bus, tx, events) = super::join(swarm, endpoint)?;
+pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
+    let (run_id, mut bus, tx, events) = super::join(swarm, link)?;
     bus.subscribe(&bus.keys.all_zones("actuation"), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx.clone())?;
     bus.watch_alive(tx)?;

@@ -223,8 +223,8 @@ impl RecordSink {
     }
 }
 
-pub fn run(swarm: &SwarmFile, run_dir: &Path, endpoint: &str) -> Result<()> {
-    let (run_id, mut bus, tx, events) = super::join(swarm, endpoint)?;
+pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
+    let (run_id, mut bus, tx, events) = super::join(swarm, link)?;
     bus.subscribe(&bus.keys.key(&Topic::Record), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx)?;
     bus.declare_alive("recorder")?;

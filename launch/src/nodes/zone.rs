@@ -33,8 +33,8 @@ pub fn agent_of(swarm: &SwarmFile, run_id: &str, zone: u32) -> ZoneAgent {
     })
 }
 
-pub fn run(swarm: &SwarmFile, zone: u32, endpoint: &str) -> Result<()> {
-    let (run_id, mut bus, tx, events) = super::join(swarm, endpoint)?;
+pub fn run(swarm: &SwarmFile, zone: u32, link: &super::Link) -> Result<()> {
+    let (run_id, mut bus, tx, events) = super::join(swarm, link)?;
     bus.subscribe(&bus.keys.key(&Topic::ZoneSensors(zone)), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::ZoneCommand(zone)), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx.clone())?;
