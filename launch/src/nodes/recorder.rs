@@ -244,7 +244,9 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
         } else {
             IDLE_EXIT
         };
-        let event = match super::next_event(&events, wait) {
+        // No spinning here (unlike the nodes of the round): a record is on no one's critical
+        // path, and a spinning recorder took CPU from the nodes that are.
+        let event = match events.recv_timeout(wait) {
             Ok(e) => {
                 last_heard = Instant::now();
                 e
