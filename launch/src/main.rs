@@ -176,6 +176,14 @@ fn init_logging(verbose: u8) {
         2 => "debug,energyplus=info",
         _ => "trace",
     };
+    // Every mesh peer warns once that, with gossip off, it "cannot de-duplicate data
+    // traversing region gateways": a mesh has none, and gossip stays off (docs/swarm.md).
+    let quiet = "zenoh::net::routing::hat::peer=error";
+    let default = if verbose > 2 {
+        default.to_string()
+    } else {
+        format!("{default},{quiet}")
+    };
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default));
     tracing_subscriber::fmt()
