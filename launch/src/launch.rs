@@ -151,6 +151,12 @@ fn spawn(node: &mut Node, logs: &Logs) -> Result<()> {
         // and the other core is busy with the rest of the swarm anyway.
         command.env("RAYON_NUM_THREADS", "1");
     }
+    if std::env::var_os("ZENOH_RUNTIME").is_none() {
+        // One receiving thread instead of zenoh's two: with two, the one a message woke
+        // could wake the other to share the work. Over 14 January days on the mesh the
+        // round's p50 was shorter in 7 of 9 alternated pairs (476-739 against 592-871 us).
+        command.env("ZENOH_RUNTIME", "(rx: (worker_threads: 1))");
+    }
     // Its own process group: a Ctrl-C at the terminal reaches the launcher only, which then
     // stops the episode cleanly instead of every node dying mid-step.
     #[cfg(unix)]
