@@ -80,8 +80,8 @@ pub fn start_router(endpoint: &str, low_latency: bool) -> Result<zenoh::Session>
 }
 
 /// A mesh peer's zenoh config: listening on `listen`, linking to each of `peers`, and to no
-/// one else (no scouting: without it two peers that found each other could both connect, and
-/// zenoh then closed both links). Each pair of peers is linked by exactly one of them, so the
+/// one else (no scouting: with it, two peers that found each other could both dial, and zenoh
+/// then closed both links). Each pair of peers is linked by exactly one of them, so the
 /// launcher hands each node the endpoints of the nodes started before it; a peer whose link
 /// drops keeps dialling that endpoint, so a restarted node is linked again.
 fn mesh_config(
@@ -169,6 +169,45 @@ pub fn start_mesh_peer(me: &MeshPeer, low_latency: bool) -> Result<zenoh::Sessio
     zenoh::open(mesh_config(&me.id, endpoint, &[], low_latency)?)
         .wait()
         .map_err(|e| anyhow!("cannot listen on {endpoint} for the swarm's mesh: {e}"))
+}
+
+/// `count` free TCP ports on `host` for a mesh's nodes, below the kernel's range of ephemeral
+/// ports: a port in that range, found free and handed to a node, could be taken as the local
+/// port of any outgoing connection before the node listened on it (a test suite run three
+/// times at once saw a zone fail to listen three times running). Each launch starts at a
+/// random place, so launches side by side rarely try the same ports.
+pub fn free_mesh_ports(host: &str, count: usize) -> Result<Vec<u16>> {
+    let (low, high) = (10_000u16, first_ephemeral_port().max(10_001));
+    let span = u32::from(high - low);
+    let seed = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos())
+        ^ std::process::id().rotate_left(16);
+    let mut ports = Vec::with_capacity(count);
+    for step in 0..span {
+        if ports.len() == count {
+            break;
+        }
+        let port = low + ((seed.wrapping_add(step.wrapping_mul(7919))) % span) as u16;
+        if !ports.contains(&port) && std::net::TcpListener::bind((host, port)).is_ok() {
+            ports.push(port);
+        }
+    }
+    if ports.len() < count {
+        bail!(
+            "only {} free ports on {host} below {high} for the swarm's mesh",
+            ports.len()
+        );
+    }
+    Ok(ports)
+}
+
+/// The first port of the kernel's ephemeral range (Linux's default where it cannot be read).
+fn first_ephemeral_port() -> u16 {
+    std::fs::read_to_string("/proc/sys/net/ipv4/ip_local_port_range")
+        .ok()
+        .and_then(|range| range.split_whitespace().next()?.parse().ok())
+        .unwrap_or(32768)
 }
 
 /// A free TCP port on loopback, for the router.
@@ -333,5 +372,45 @@ impl Bus {
             .map_err(|e| anyhow!("cannot watch liveliness: {e}"))?;
         self.subscribers.push(subscriber);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_mesh_peer_reads_back_what_it_writes_and_names_a_bad_one() {
+        let peer = MeshPeer {
+            id: "8000000000000001000a".into(),
+            endpoint: "tcp/127.0.0.1:7447".into(),
+        };
+        let text = peer.to_string();
+        assert_eq!(text, "8000000000000001000a@tcp/127.0.0.1:7447");
+        assert_eq!(text.parse::<MeshPeer>().unwrap(), peer);
+        let err = "tcp/127.0.0.1:7447".parse::<MeshPeer>().unwrap_err();
+        assert!(err.to_string().contains("<zenoh id>@<endpoint>"), "{err}");
+    }
+
+    #[test]
+    fn mesh_ports_are_distinct_free_and_below_the_ephemeral_range() {
+        let ports = free_mesh_ports("127.0.0.1", 12).unwrap();
+        let distinct: std::collections::BTreeSet<&u16> = ports.iter().collect();
+        assert_eq!(distinct.len(), 12);
+        for port in &ports {
+            assert!((10_000..first_ephemeral_port()).contains(port), "{port}");
+            std::net::TcpListener::bind(("127.0.0.1", *port)).unwrap();
+        }
+    }
+
+    #[test]
+    fn mesh_ids_are_distinct_and_zenoh_takes_them() {
+        let ids = MeshPeer::ids(10);
+        let distinct: std::collections::BTreeSet<&String> = ids.iter().collect();
+        assert_eq!(distinct.len(), 10);
+        for id in &ids {
+            // zenoh refuses an id it cannot use, so a bad one fails here, not in a node.
+            mesh_config(id, "tcp/127.0.0.1:0", &[], true).unwrap_or_else(|e| panic!("{id}: {e}"));
+        }
     }
 }

@@ -241,17 +241,34 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         swarm.bus.port
     };
     let endpoint = format!("tcp/{}:{port}", swarm.bus.host);
+    // The plant starts last: it waits for everyone else.
+    let mut roles = vec![("recorder".to_string(), vec![], swarm.recorder.restart)];
+    if swarm.controller.kind != "none" {
+        roles.push(("controller".into(), vec![], swarm.controller.restart));
+    }
+    for i in 0..swarm.zones.count {
+        let zone = vec!["--zone".to_string(), i.to_string()];
+        roles.push((format!("zone-{i}"), zone, swarm.zones.restart));
+    }
+    roles.push(("plant".into(), vec![], Restart::Never));
+
     let mesh = swarm.bus.mode == BusMode::Mesh;
-    // The launcher's peer first, then one per node, in the order they start.
-    let mesh_ids = MeshPeer::ids(if mesh {
-        2 + swarm.zones.count as usize + 2
-    } else {
-        0
-    });
+    // In a mesh the launcher is a peer too, and each node listens on a loopback port of its
+    // own (the same one when it restarts) and links to the launcher and to every node started
+    // before it.
+    let mut ids = MeshPeer::ids(if mesh { 1 + roles.len() } else { 0 }).into_iter();
     let launcher_peer = MeshPeer {
-        id: mesh_ids.first().cloned().unwrap_or_default(),
+        id: ids.next().unwrap_or_default(),
         endpoint: endpoint.clone(),
     };
+    let listens = bus::free_mesh_ports(&swarm.bus.host, ids.len())?
+        .into_iter()
+        .zip(ids)
+        .map(|(port, id)| MeshPeer {
+            id,
+            endpoint: format!("tcp/{}:{port}", swarm.bus.host),
+        })
+        .collect::<Vec<_>>();
     let session = if mesh {
         bus::start_mesh_peer(&launcher_peer, swarm.bus.low_latency)?
     } else {
@@ -263,29 +280,6 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         run_dir.display()
     );
 
-    // The plant starts last: it waits for everyone else.
-    let mut roles = vec![("recorder".to_string(), vec![], swarm.recorder.restart)];
-    if swarm.controller.kind != "none" {
-        roles.push(("controller".into(), vec![], swarm.controller.restart));
-    }
-    for i in 0..swarm.zones.count {
-        let zone = vec!["--zone".to_string(), i.to_string()];
-        roles.push((format!("zone-{i}"), zone, swarm.zones.restart));
-    }
-    roles.push(("plant".into(), vec![], Restart::Never));
-    // In a mesh each node listens on a port of its own (the same one when it restarts) and
-    // links to the launcher and to every node started before it.
-    let listens = mesh_ids
-        .iter()
-        .skip(1)
-        .take(roles.len())
-        .map(|id| {
-            Ok(MeshPeer {
-                id: id.clone(),
-                endpoint: format!("tcp/{}:{}", swarm.bus.host, bus::free_loopback_port()?),
-            })
-        })
-        .collect::<Result<Vec<_>>>()?;
     let mut nodes = Vec::new();
     for (index, (name, extra, restart)) in roles.into_iter().enumerate() {
         let kind = name.split('-').next().unwrap_or(&name).to_string();
@@ -313,7 +307,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         console_lock: Arc::new(Mutex::new(())),
     };
     // The launcher's own view of the run (progress from the site observations, the stop
-    // request) goes through the router's session: no extra connection, no extra hop.
+    // request) goes through its router's or mesh peer's session: no extra connection.
     let (tx, events) = channel();
     let mut watcher = Bus::attach(session, &run_id)?;
     watcher.subscribe(&watcher.keys.key(&Topic::Site), tx)?;

@@ -48,11 +48,11 @@ fn default_name() -> String {
 pub enum BusMode {
     /// Every node a client of one router the launcher starts: outside gateways and
     /// controllers join by connecting to it.
-    Router,
-    /// Every node a zenoh peer linked to every other (a full mesh of explicit loopback
-    /// endpoints the launcher hands out; no router hop, no scouting). Only the launcher's own
-    /// nodes take part.
     #[default]
+    Router,
+    /// Every node a zenoh peer linked to every other (a full mesh of Unix sockets the launcher
+    /// hands out; no router hop, no scouting): the round about half as long. Outside sessions
+    /// join as clients of the launcher's endpoint, as with the router.
     Mesh,
 }
 

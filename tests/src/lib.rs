@@ -142,7 +142,31 @@ pub fn wait_for_steps(run_dir: &Path, steps: u64) {
         std::thread::sleep(Duration::from_millis(20));
     }
     panic!(
-        "the run in {} never reached step {steps}",
-        run_dir.display()
+        "the run in {} never reached step {steps}; its logs end:\n{}",
+        run_dir.display(),
+        log_tails(run_dir)
     );
+}
+
+/// The last lines of each node's log in `run_dir`, for a failing test to show what happened
+/// (the run folder goes with the test's temporary folder).
+pub fn log_tails(run_dir: &Path) -> String {
+    let mut tails = String::new();
+    let mut logs: Vec<_> = std::fs::read_dir(run_dir.join("logs"))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    logs.sort();
+    for log in logs {
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        let lines: Vec<&str> = text.lines().collect();
+        tails.push_str(&format!("== {}\n", log.display()));
+        for line in &lines[lines.len().saturating_sub(4)..] {
+            tails.push_str(line);
+            tails.push('\n');
+        }
+    }
+    tails
 }

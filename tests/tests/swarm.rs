@@ -150,7 +150,11 @@ fn the_router_bus_and_the_mesh_carry_the_same_records() {
         let out = dir.path().join(mode);
         let swarm = swarm_file(dir.path(), mode, "", &format!("[bus]\nmode = \"{mode}\"\n"));
         let (output, report) = finished(launch(&swarm, &out).spawn().unwrap());
-        assert!(output.status.success(), "{mode}: {report}");
+        assert!(
+            output.status.success(),
+            "{mode}: {report}\n{}",
+            vavswarm_tests::log_tails(&out)
+        );
         assert_eq!(report["plant"]["missed_zone_steps"], 0, "{mode}: {report}");
         let resolved = std::fs::read_to_string(out.join("swarm.toml")).unwrap();
         assert!(
@@ -327,7 +331,11 @@ fn foreign_run_ids_and_garbage_payloads_are_ignored_and_counted() {
     );
 
     let (output, report) = finished(child);
-    assert!(output.status.success(), "{report}");
+    assert!(
+        output.status.success(),
+        "{report}\n{}",
+        vavswarm_tests::log_tails(&out)
+    );
     assert_eq!(report["plant"]["steps"], STEPS);
     let dropped = report["summary"]["dropped_messages"]["by_zone_agents"]
         .as_u64()
@@ -378,7 +386,11 @@ fn a_free_running_plant_completes_without_waiting_for_the_zones() {
     let out = dir.path().join("run");
     let swarm = swarm_file(dir.path(), "free", "", "[plant]\nbarrier = false\n");
     let (output, report) = finished(launch(&swarm, &out).spawn().unwrap());
-    assert!(output.status.success(), "{report}");
+    assert!(
+        output.status.success(),
+        "{report}\n{}",
+        vavswarm_tests::log_tails(&out)
+    );
     assert_eq!(report["plant"]["steps"], STEPS);
     assert_eq!(csv_rows(&out), STEPS);
     // Free running, actuations land whenever the zones get to them (steps late, a set point
