@@ -135,11 +135,8 @@ pub struct MeshPeer {
 impl MeshPeer {
     /// The ids of a launch's mesh: `count` of them, distinct from any other launch's.
     pub fn ids(count: usize) -> Vec<String> {
-        let nanos = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_nanos() as u64);
-        // Nonzero leading digit; the process id tells apart launches in the same instant.
-        let base = (nanos ^ u64::from(std::process::id()).rotate_left(40)) | (1 << 63);
+        // Nonzero leading digit.
+        let base = launch_seed() | (1 << 63);
         (0..count).map(|i| format!("{base:016x}{i:04x}")).collect()
     }
 }
@@ -179,10 +176,7 @@ pub fn start_mesh_peer(me: &MeshPeer, low_latency: bool) -> Result<zenoh::Sessio
 pub fn free_mesh_ports(host: &str, count: usize) -> Result<Vec<u16>> {
     let (low, high) = (10_000u16, first_ephemeral_port().max(10_001));
     let span = u32::from(high - low);
-    let seed = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.subsec_nanos())
-        ^ std::process::id().rotate_left(16);
+    let seed = launch_seed() as u32;
     let mut ports = Vec::with_capacity(count);
     for step in 0..span {
         if ports.len() == count {
@@ -200,6 +194,15 @@ pub fn free_mesh_ports(host: &str, count: usize) -> Result<Vec<u16>> {
         );
     }
     Ok(ports)
+}
+
+/// A number that differs between launches: the clock's nanoseconds, with the process id to
+/// tell apart launches in the same instant.
+fn launch_seed() -> u64 {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    nanos ^ u64::from(std::process::id()).rotate_left(40)
 }
 
 /// The first port of the kernel's ephemeral range (Linux's default where it cannot be read).
