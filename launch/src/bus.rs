@@ -91,10 +91,7 @@ fn mesh_config(
     low_latency: bool,
 ) -> Result<zenoh::Config> {
     let mut config = base_config("peer", low_latency)?;
-    let quoted = |endpoints: &[String]| {
-        let quoted: Vec<String> = endpoints.iter().map(|e| format!("\"{e}\"")).collect();
-        format!("[{}]", quoted.join(","))
-    };
+    let dialled: Vec<&str> = peers.iter().map(|p| p.endpoint.as_str()).collect();
     for (key, value) in [
         // Off altogether: with gossip on, even with no autoconnect, 8 launches in 20 had a
         // pair of peers that never linked. (Each peer then warns once that it "cannot
@@ -105,12 +102,10 @@ fn mesh_config(
             "open/return_conditions/connect_scouted",
             "false".to_string(),
         ),
-        ("id", format!("\"{id}\"")),
-        ("listen/endpoints", quoted(&[listen.to_string()])),
-        (
-            "connect/endpoints",
-            quoted(&peers.iter().map(|p| p.endpoint.clone()).collect::<Vec<_>>()),
-        ),
+        // JSON strings and lists, so any endpoint text arrives quoted as zenoh reads it.
+        ("id", serde_json::to_string(id)?),
+        ("listen/endpoints", serde_json::to_string(&[listen])?),
+        ("connect/endpoints", serde_json::to_string(&dialled)?),
         // Dial again soon: the peer may be starting, or restarting after a crash.
         (
             "connect/retry",
