@@ -143,14 +143,20 @@ pub fn schedule_actuation(schedule: &BuildingSchedule, obs: &Observation) -> Act
 
 /// A progress bar over simulated days (hidden when `show` is false or stderr is no terminal).
 pub fn day_progress(days: u32, label: &str, show: bool) -> ProgressBar {
+    count_progress(u64::from(days), "day", label, show)
+}
+
+/// A progress bar over `total` of `unit` (hidden when `show` is false or stderr is no
+/// terminal).
+pub fn count_progress(total: u64, unit: &str, label: &str, show: bool) -> ProgressBar {
     if !show {
         return ProgressBar::hidden();
     }
-    let bar = ProgressBar::new(u64::from(days));
+    let bar = ProgressBar::new(total);
     bar.set_style(
-        ProgressStyle::with_template(
-            "{prefix:>14} [{bar:40}] day {pos}/{len} ({elapsed}, eta {eta})",
-        )
+        ProgressStyle::with_template(&format!(
+            "{{prefix:>14}} [{{bar:40}}] {unit} {{pos}}/{{len}} ({{elapsed}}, eta {{eta}})"
+        ))
         .unwrap_or_else(|_| ProgressStyle::default_bar())
         .progress_chars("=> "),
     );

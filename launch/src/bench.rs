@@ -75,6 +75,23 @@ enum BenchWhat {
         #[arg(long)]
         json: bool,
     },
+    /// The swarm's messages alone (no EnergyPlus, no logic): one hop there and back, and the
+    /// lock-step round, on each bus. The floor under `bench swarm`'s round.
+    Bus {
+        /// Zone processes (the swarm has six).
+        #[arg(long, default_value_t = 6)]
+        zones: u32,
+        /// Single hops timed on each bus.
+        #[arg(long, default_value_t = 5000)]
+        hops: u64,
+        /// Lock-step rounds timed on each bus.
+        #[arg(long, default_value_t = 20000)]
+        rounds: u64,
+        #[arg(long, default_value = "runs/bench-bus")]
+        out: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
     /// The baseline through the whole process swarm vs the same period through the plant alone,
     /// with the p50/p99 wait of one lock-step round.
     Swarm {
@@ -112,6 +129,13 @@ pub fn run(args: BenchArgs) -> Result<()> {
             json,
         } => plant(end, repeat.max(1), &out, json),
         BenchWhat::Swarm { end, out, json } => swarm(end, &out, json),
+        BenchWhat::Bus {
+            zones,
+            hops,
+            rounds,
+            out,
+            json,
+        } => crate::bus_bench::run(zones, hops, rounds, &out, json),
         BenchWhat::Controllers { end, out, json } => controllers(end, &out, json),
         BenchWhat::Dqn {
             end,

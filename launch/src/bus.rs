@@ -193,7 +193,7 @@ pub fn free_mesh_ports(host: &str, count: usize) -> Result<Vec<u16>> {
 
 /// A number that differs between launches: the clock's nanoseconds, with the process id to
 /// tell apart launches in the same instant.
-fn launch_seed() -> u64 {
+pub fn launch_seed() -> u64 {
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_nanos() as u64);

@@ -138,14 +138,27 @@ impl Logs {
 }
 
 fn spawn(node: &mut Node, logs: &Logs) -> Result<()> {
+    let mut command = node_command(&node.name, &node.args)?;
+    command.stdout(Stdio::piped()).stderr(Stdio::piped());
+    let mut child = command
+        .spawn()
+        .with_context(|| format!("cannot start node {}", node.name))?;
+    logs.attach(&node.name, &mut child)?;
+    node.child = Some(child);
+    node.exit = None;
+    Ok(())
+}
+
+/// The command that starts node `name` of a swarm: this executable with `args`, in a process
+/// group of its own, with the nodes' thread settings; stdin closed, stdout and stderr the
+/// caller's to set.
+pub fn node_command(name: &str, args: &[String]) -> Result<Command> {
     let exe = std::env::current_exe().context("cannot find the vavswarm executable")?;
     let mut command = Command::new(exe);
     command
-        .args(&node.args)
+        .args(args)
         .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .env("VAVSWARM_NODE", &node.name);
+        .env("VAVSWARM_NODE", name);
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {
         // candle's matrices here are small: one compute thread was 1.6x faster than two,
         // and the other core is busy with the rest of the swarm anyway.
@@ -161,13 +174,7 @@ fn spawn(node: &mut Node, logs: &Logs) -> Result<()> {
     // stops the episode cleanly instead of every node dying mid-step.
     #[cfg(unix)]
     std::os::unix::process::CommandExt::process_group(&mut command, 0);
-    let mut child = command
-        .spawn()
-        .with_context(|| format!("cannot start node {}", node.name))?;
-    logs.attach(&node.name, &mut child)?;
-    node.child = Some(child);
-    node.exit = None;
-    Ok(())
+    Ok(command)
 }
 
 fn kill_all(nodes: &mut [Node]) {

@@ -3,6 +3,7 @@
 mod baseline;
 mod bench;
 mod bus;
+mod bus_bench;
 mod compare;
 mod direct;
 mod heat_transfer;
@@ -59,6 +60,9 @@ enum Command {
     /// One node of a swarm (started by `vavswarm launch`; see docs/swarm.md to run one by hand).
     #[command(hide = true)]
     Node(nodes::NodeArgs),
+    /// One answering process of `vavswarm bench bus` (started by it).
+    #[command(hide = true)]
+    BusEcho(bus_bench::EchoArgs),
 }
 
 #[derive(Args, Clone)]
@@ -276,5 +280,6 @@ fn run(command: Command) -> Result<()> {
             }
         }
         Command::Node(args) => nodes::run(args),
+        Command::BusEcho(args) => bus_bench::echo(args),
     }
 }

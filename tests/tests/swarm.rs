@@ -440,3 +440,58 @@ fn a_zone_count_that_does_not_match_the_model_stops_at_once_naming_the_field() {
         "it stops at the first step"
     );
 }
+
+#[test]
+fn the_bus_bench_times_every_exchange_of_both_buses() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("bench");
+    let output = vavswarm()
+        .args([
+            "bench", "bus", "--zones", "2", "--hops", "200", "--rounds", "300",
+        ])
+        .args(["--json", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{text}");
+    let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let runs = report["runs"].as_array().unwrap();
+    let buses: Vec<&str> = runs.iter().map(|r| r["bus"].as_str().unwrap()).collect();
+    assert_eq!(buses, ["mesh", "router"], "{report}");
+    for run in runs {
+        for (what, count) in [("hop_there_and_back", 200), ("round", 300)] {
+            let waits = &run[what];
+            assert_eq!(waits["count"], count, "{what}: {run}");
+            let (p50, p99) = (
+                waits["p50_us"].as_f64().unwrap(),
+                waits["p99_us"].as_f64().unwrap(),
+            );
+            assert!(p50 > 0.0 && p99 >= p50, "{what}: {run}");
+        }
+        // Two zones' states, a controller's commands and both zones' actuations, one after
+        // another, cannot come back sooner than one zone's single answer.
+        assert!(
+            run["round"]["p50_us"].as_f64() > run["hop_there_and_back"]["p50_us"].as_f64(),
+            "{run}"
+        );
+        // Each answering process wrote its log in the bus's folder.
+        let bus = run["bus"].as_str().unwrap();
+        for node in ["controller", "zone-0", "zone-1"] {
+            assert!(
+                out.join(bus).join(format!("{node}.log")).is_file(),
+                "{bus} {node}"
+            );
+        }
+    }
+    assert!(out.join("bench-bus.json").is_file());
+
+    let refused = vavswarm()
+        .args(["bench", "bus", "--zones", "0", "--out"])
+        .arg(dir.path().join("none"))
+        .output()
+        .unwrap();
+    assert!(!refused.status.success());
+    let text = String::from_utf8_lossy(&refused.stderr);
+    assert!(text.contains("--zones must be at least 1"), "{text}");
+}

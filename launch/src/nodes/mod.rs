@@ -75,7 +75,7 @@ pub fn when_parent_exits(every: Duration, then: impl FnOnce() + Send + 'static) 
 
 /// Ends this process if the one that started it goes away (a launcher killed with SIGKILL
 /// cannot stop its nodes itself, and a plant left alone would step on for a year).
-fn exit_with_parent() {
+pub fn exit_with_parent() {
     // No logging: the output went to the launcher, and that pipe is broken now.
     when_parent_exits(Duration::from_millis(500), || std::process::exit(3));
 }
@@ -89,18 +89,31 @@ pub enum Link {
     Mesh { me: MeshPeer, peers: Vec<MeshPeer> },
 }
 
-impl NodeArgs {
-    fn link(&self) -> Result<Link> {
-        Ok(match (&self.endpoint, &self.listen) {
+impl Link {
+    /// The link a node's `--endpoint`, or `--listen` and `--peer`, flags name.
+    pub fn from_flags(
+        endpoint: Option<&String>,
+        listen: Option<&MeshPeer>,
+        peers: &[MeshPeer],
+    ) -> Result<Link> {
+        Ok(match (endpoint, listen) {
             (Some(endpoint), None) => Link::Router(endpoint.clone()),
             (None, Some(me)) => Link::Mesh {
                 me: me.clone(),
-                peers: self.peer.clone(),
+                peers: peers.to_vec(),
             },
             _ => {
                 bail!("a node needs either --endpoint <router> or --listen <endpoint> with --peer")
             }
         })
+    }
+
+    /// Joins the bus of run `run_id` this way; a mesh peer waits up to `startup` for its links.
+    pub fn connect(&self, run_id: &str, low_latency: bool, startup: Duration) -> Result<Bus> {
+        match self {
+            Link::Router(endpoint) => Bus::connect(endpoint, run_id, low_latency),
+            Link::Mesh { me, peers } => Bus::join_mesh(me, peers, run_id, low_latency, startup),
+        }
     }
 }
 
@@ -108,7 +121,7 @@ impl NodeArgs {
 pub fn run(args: NodeArgs) -> Result<()> {
     exit_with_parent();
     let swarm = SwarmFile::load(&args.swarm)?;
-    let link = args.link()?;
+    let link = Link::from_flags(args.endpoint.as_ref(), args.listen.as_ref(), &args.peer)?;
     let run_dir = args.swarm.parent().map(PathBuf::from).unwrap_or_default();
     let (name, outcome) = match args.kind {
         NodeKind::Plant => ("plant".to_string(), plant::run(&swarm, &run_dir, &link)),
@@ -142,13 +155,7 @@ pub fn join(
         .clone()
         .context("the swarm file has no run id")?;
     let (tx, events) = std::sync::mpsc::channel();
-    let low_latency = swarm.bus.low_latency;
-    let bus = match link {
-        Link::Router(endpoint) => Bus::connect(endpoint, &run_id, low_latency)?,
-        Link::Mesh { me, peers } => {
-            Bus::join_mesh(me, peers, &run_id, low_latency, swarm.timeouts.startup())?
-        }
-    };
+    let bus = link.connect(&run_id, swarm.bus.low_latency, swarm.timeouts.startup())?;
     Ok((run_id, bus, tx, events))
 }
 

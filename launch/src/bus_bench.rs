@@ -1,0 +1,513 @@
+//! `vavswarm bench bus`: the lock-step round's messages alone, on the swarm's own bus code
+//! and node loop, with no EnergyPlus, no zone logic, no controller logic and no recorder.
+//! The benchmark process plays the plant; one process per zone (six, as in the swarm, unless
+//! `--zones` says otherwise) and one controller process only answer. What it measures is the floor under the swarm's round on this machine: no
+//! node can make its round shorter than the messages it must wait for.
+//!
+//! Two patterns, on each bus:
+//! - one hop there and back: a command to zone 0, its actuation back (two processes);
+//! - the round: the site and each zone's sensors out, the zones' states to the controller,
+//!   its commands to the zones, their actuations back, as in every step of the swarm.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Stdio};
+use std::sync::mpsc::{Receiver, RecvTimeoutError};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use serde::Serialize;
+use vavswarm_proto::Topic;
+use vavswarm_proto::v1::{
+    ComfortPolicy, EpisodeControl, Header, SiteObservation, ZoneActuation, ZoneCommand,
+    ZoneSensors, ZoneState, episode_control, zone_command,
+};
+
+use crate::baseline::count_progress;
+use crate::bus::{self, Bus, Incoming, MeshPeer};
+use crate::nodes::{Link, next_event, wait_for_nodes};
+use crate::output::{percentile, print_json, write_json};
+use crate::swarm::BusMode;
+
+/// How long one answer may take before the benchmark gives up on a node.
+const ANSWER_WITHIN: Duration = Duration::from_secs(5);
+/// Rounds run before any is timed, while zenoh settles its routes.
+const WARM_UP: u64 = 500;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum EchoRole {
+    Zone,
+    Controller,
+}
+
+/// `vavswarm bus-echo`: one answering process of `vavswarm bench bus`.
+#[derive(Args, Debug)]
+pub struct EchoArgs {
+    #[arg(value_enum)]
+    role: EchoRole,
+    #[arg(long)]
+    run_id: String,
+    /// The zone index (zones only).
+    #[arg(long, default_value_t = 0)]
+    zone: u32,
+    /// How many zones there are (the controller waits for all their states).
+    #[arg(long, default_value_t = 6)]
+    zones: u32,
+    #[arg(long)]
+    endpoint: Option<String>,
+    #[arg(long)]
+    listen: Option<MeshPeer>,
+    #[arg(long)]
+    peer: Vec<MeshPeer>,
+}
+
+/// One answering process: a zone turns sensors into a state and a command into an
+/// actuation; the controller answers the site and every zone's state of a step with one
+/// command per zone. Each waits with the swarm nodes' own `next_event`.
+pub fn echo(args: EchoArgs) -> Result<()> {
+    crate::nodes::exit_with_parent();
+    let link = Link::from_flags(args.endpoint.as_ref(), args.listen.as_ref(), &args.peer)?;
+    let mut bus = link.connect(&args.run_id, true, Duration::from_secs(30))?;
+    let (tx, events) = std::sync::mpsc::channel();
+    let name = match args.role {
+        EchoRole::Zone => {
+            let zone = args.zone;
+            bus.subscribe(&bus.keys.key(&Topic::ZoneSensors(zone)), tx.clone())?;
+            bus.subscribe(&bus.keys.key(&Topic::ZoneCommand(zone)), tx.clone())?;
+            format!("zone-{zone}")
+        }
+        EchoRole::Controller => {
+            bus.subscribe(&bus.keys.key(&Topic::Site), tx.clone())?;
+            bus.subscribe(&bus.keys.all_zones("state"), tx.clone())?;
+            "controller".to_string()
+        }
+    };
+    bus.subscribe(&bus.keys.key(&Topic::Episode), tx)?;
+    bus.declare_alive(&name)?;
+    let mut gathering = Gathering::new(0, args.zones);
+    loop {
+        let event = match next_event(&events, Duration::from_secs(600)) {
+            Ok(event) => event,
+            Err(_) => bail!("{name}: nothing heard for 10 minutes"),
+        };
+        match event {
+            Incoming::Sensors(zone, sensors) => {
+                let state = ZoneState {
+                    header: sensors.header,
+                    zone,
+                    temperature_c: sensors.temperature_c,
+                    rh_pct: sensors.rh_pct,
+                    ..Default::default()
+                };
+                bus.put(&Topic::ZoneState(zone), &state)?;
+            }
+            Incoming::Command(zone, command) => {
+                let actuation = ZoneActuation {
+                    header: command.header,
+                    zone,
+                    heating_setpoint_c: 21.7,
+                    cooling_setpoint_c: 23.3,
+                    ..Default::default()
+                };
+                bus.put(&Topic::ZoneActuation(zone), &actuation)?;
+            }
+            Incoming::Site(site) => {
+                gathering.of_step(step_of(&site.header)).site = true;
+                gathering.answer_if_complete(&bus)?;
+            }
+            Incoming::State(zone, state) if zone < args.zones => {
+                gathering.of_step(step_of(&state.header)).states[zone as usize] = true;
+                gathering.answer_if_complete(&bus)?;
+            }
+            Incoming::Episode(e) if e.kind() == episode_control::Kind::Stop => return Ok(()),
+            _ => {}
+        }
+    }
+}
+
+fn step_of(header: &Option<Header>) -> u64 {
+    header.as_ref().map_or(u64::MAX, |h| h.step)
+}
+
+/// The controller's step being gathered, and what of it has come: the site, and the states
+/// by zone.
+struct Gathering {
+    step: u64,
+    site: bool,
+    states: Vec<bool>,
+}
+
+impl Gathering {
+    fn new(step: u64, zones: u32) -> Gathering {
+        Gathering {
+            step,
+            site: false,
+            states: vec![false; zones as usize],
+        }
+    }
+
+    /// Itself, started afresh if `step` is another step.
+    fn of_step(&mut self, step: u64) -> &mut Gathering {
+        if step != self.step {
+            *self = Gathering::new(step, self.states.len() as u32);
+        }
+        self
+    }
+
+    /// The controller's commands, one per zone, once the site and every state have come.
+    fn answer_if_complete(&mut self, bus: &Bus) -> Result<()> {
+        if !self.site || !self.states.iter().all(|&s| s) {
+            return Ok(());
+        }
+        for zone in 0..self.states.len() as u32 {
+            let command = ZoneCommand {
+                header: Some(header(bus, self.step)),
+                zone,
+                command: Some(zone_command::Command::Policy(ComfortPolicy::On as i32)),
+                controller: "bench".into(),
+            };
+            bus.put(&Topic::ZoneCommand(zone), &command)?;
+        }
+        // Answered once: nothing that comes late for this step asks for more.
+        self.site = false;
+        Ok(())
+    }
+}
+
+fn header(bus: &Bus, step: u64) -> Header {
+    Header {
+        run_id: bus.keys.run_id().to_string(),
+        episode: 1,
+        step,
+        sim_hours: step as f64 / 12.0,
+    }
+}
+
+/// The answering processes of one bench, stopped (and reaped) when dropped.
+struct Echoes {
+    children: Vec<(String, Child)>,
+}
+
+impl Drop for Echoes {
+    fn drop(&mut self) {
+        for (_, child) in &mut self.children {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+impl Echoes {
+    /// Starts the controller, then the zones, as the launcher orders them: each links to
+    /// `first` (the benchmark's own peer, or the router) and, in a mesh, to every one before
+    /// it.
+    fn start(
+        bus: BusMode,
+        zones: u32,
+        run_id: &str,
+        first: &MeshPeer,
+        logs: &Path,
+    ) -> Result<Echoes> {
+        let mut roles = vec![("controller".to_string(), "controller", 0)];
+        roles.extend((0..zones).map(|i| (format!("zone-{i}"), "zone", i)));
+        let listens: Vec<MeshPeer> = match bus {
+            BusMode::Mesh => bus::free_mesh_ports("127.0.0.1", roles.len())?
+                .into_iter()
+                .zip(MeshPeer::ids(roles.len()))
+                .map(|(port, id)| MeshPeer {
+                    id,
+                    endpoint: format!("tcp/127.0.0.1:{port}"),
+                })
+                .collect(),
+            BusMode::Router => Vec::new(),
+        };
+        let mut echoes = Echoes {
+            children: Vec::new(),
+        };
+        for (index, (name, role, zone)) in roles.into_iter().enumerate() {
+            let mut args = vec![
+                "bus-echo".to_string(),
+                role.to_string(),
+                "--run-id".into(),
+                run_id.to_string(),
+                "--zone".into(),
+                zone.to_string(),
+                "--zones".into(),
+                zones.to_string(),
+            ];
+            match bus {
+                BusMode::Mesh => {
+                    args.extend(["--listen".to_string(), listens[index].to_string()]);
+                    for peer in std::iter::once(first).chain(&listens[..index]) {
+                        args.extend(["--peer".to_string(), peer.to_string()]);
+                    }
+                }
+                BusMode::Router => args.extend(["--endpoint".to_string(), first.endpoint.clone()]),
+            }
+            let log = std::fs::File::create(logs.join(format!("{name}.log")))?;
+            let child = crate::launch::node_command(&name, &args)?
+                .stdout(Stdio::from(log.try_clone()?))
+                .stderr(Stdio::from(log))
+                .spawn()
+                .with_context(|| format!("cannot start the bench's {name}"))?;
+            echoes.children.push((name, child));
+        }
+        Ok(echoes)
+    }
+
+    fn names(&self) -> Vec<String> {
+        self.children.iter().map(|(name, _)| name.clone()).collect()
+    }
+}
+
+/// The benchmark's side: the plant's publishing and waiting, timed as the plant times its
+/// barrier wait (from its last put to the last actuation).
+struct Plant {
+    bus: Bus,
+    events: Receiver<Incoming>,
+    zones: u32,
+    step: u64,
+}
+
+impl Plant {
+    /// Waits for the actuations of the current step from each of `zones`.
+    fn gather(&mut self, zones: &[u32]) -> Result<()> {
+        let mut missing: Vec<u32> = zones.to_vec();
+        let deadline = Instant::now() + ANSWER_WITHIN;
+        while !missing.is_empty() {
+            match next_event(
+                &self.events,
+                deadline.saturating_duration_since(Instant::now()),
+            ) {
+                Ok(Incoming::Actuation(zone, a)) if step_of(&a.header) == self.step => {
+                    missing.retain(|&z| z != zone);
+                }
+                Ok(_) => {}
+                Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => bail!(
+                    "no actuation of step {} from zones {missing:?} within {} s (see the logs of the bench's nodes)",
+                    self.step,
+                    ANSWER_WITHIN.as_secs()
+                ),
+            }
+        }
+        Ok(())
+    }
+
+    /// One hop there and back: a command to zone 0 and its actuation. Seconds waited.
+    fn ping(&mut self) -> Result<f64> {
+        self.step += 1;
+        let command = ZoneCommand {
+            header: Some(header(&self.bus, self.step)),
+            zone: 0,
+            command: Some(zone_command::Command::Policy(ComfortPolicy::On as i32)),
+            controller: "bench".into(),
+        };
+        self.bus.put(&Topic::ZoneCommand(0), &command)?;
+        let sent = Instant::now();
+        self.gather(&[0])?;
+        Ok(sent.elapsed().as_secs_f64())
+    }
+
+    /// One lock-step round: the site and every zone's sensors out, their actuations back.
+    /// Seconds waited.
+    fn round(&mut self) -> Result<f64> {
+        self.step += 1;
+        let header = Some(header(&self.bus, self.step));
+        let site = SiteObservation {
+            header: header.clone(),
+            outdoor_drybulb_c: 5.0,
+            outdoor_rh_pct: 60.0,
+            working_hours: true,
+            zone_count: self.zones,
+            ..Default::default()
+        };
+        self.bus.put(&Topic::Site, &site)?;
+        for zone in 0..self.zones {
+            let sensors = ZoneSensors {
+                header: header.clone(),
+                zone,
+                temperature_c: 22.0,
+                rh_pct: 40.0,
+                heating_setpoint_c: 21.7,
+                cooling_setpoint_c: 23.3,
+                ..Default::default()
+            };
+            self.bus.put(&Topic::ZoneSensors(zone), &sensors)?;
+        }
+        let sent = Instant::now();
+        self.gather(&(0..self.zones).collect::<Vec<_>>())?;
+        Ok(sent.elapsed().as_secs_f64())
+    }
+
+    fn stop(&self) -> Result<()> {
+        let stop = EpisodeControl {
+            header: Some(header(&self.bus, self.step)),
+            kind: episode_control::Kind::Stop as i32,
+            reason: "bench over".into(),
+            total_steps: self.step,
+        };
+        self.bus.put(&Topic::Episode, &stop)
+    }
+}
+
+/// p50 and p99 of waits in seconds, in µs.
+#[derive(Debug, Serialize)]
+pub struct Waits {
+    pub count: usize,
+    pub p50_us: f64,
+    pub p99_us: f64,
+}
+
+impl Waits {
+    fn of(mut seconds: Vec<f64>) -> Waits {
+        seconds.sort_by(f64::total_cmp);
+        let us = |q| percentile(&seconds, q).unwrap_or(f64::NAN) * 1e6;
+        Waits {
+            count: seconds.len(),
+            p50_us: us(0.5),
+            p99_us: us(0.99),
+        }
+    }
+}
+
+#[derive(Debug, Serialize)]
+struct BusRun {
+    bus: BusMode,
+    zones: u32,
+    /// A command to one zone and its actuation back.
+    hop_there_and_back: Waits,
+    /// The swarm's round: site and sensors out, states, commands, actuations back.
+    round: Waits,
+}
+
+#[derive(Debug, Serialize)]
+struct BusBench {
+    goal_round_p50_us: f64,
+    runs: Vec<BusRun>,
+}
+
+/// The two patterns on one bus: `hops` pings, then `rounds` rounds, after a warm-up.
+fn measure(bus_mode: BusMode, zones: u32, hops: u64, rounds: u64, logs: &Path) -> Result<BusRun> {
+    let run_id = format!("bench-bus-{:x}", bus::launch_seed() & 0xffff_ffff);
+    let ports = bus::free_mesh_ports("127.0.0.1", 1)?;
+    let mut ids = MeshPeer::ids(1);
+    let first = MeshPeer {
+        id: ids.remove(0),
+        endpoint: format!("tcp/127.0.0.1:{}", ports[0]),
+    };
+    // The router, or the plant's own peer: in the swarm the plant is a peer of its own and
+    // the launcher another, here they are one (a floor may leave out a process).
+    let (_router, plant_bus) = match bus_mode {
+        BusMode::Mesh => (
+            None,
+            Bus::attach(bus::start_mesh_peer(&first, true)?, &run_id)?,
+        ),
+        BusMode::Router => {
+            let router = bus::start_router(&first.endpoint, true)?;
+            (Some(router), Bus::connect(&first.endpoint, &run_id, true)?)
+        }
+    };
+    let mut plant_bus = plant_bus;
+    let (tx, events) = std::sync::mpsc::channel();
+    plant_bus.subscribe(&plant_bus.keys.all_zones("actuation"), tx.clone())?;
+    plant_bus.watch_alive(tx)?;
+    let echoes = Echoes::start(bus_mode, zones, &run_id, &first, logs)?;
+    wait_for_nodes(&events, &echoes.names(), Duration::from_secs(30))?;
+    let mut plant = Plant {
+        bus: plant_bus,
+        events,
+        zones,
+        step: 0,
+    };
+    let label = format!("{bus_mode:?} bus").to_lowercase();
+    let progress = count_progress(WARM_UP * 2 + hops + rounds, "exchange", &label, true);
+    for _ in 0..WARM_UP {
+        plant.ping()?;
+        plant.round()?;
+        progress.inc(2);
+    }
+    let mut waits = Vec::new();
+    for _ in 0..hops {
+        waits.push(plant.ping()?);
+        progress.inc(1);
+    }
+    let hop = Waits::of(std::mem::take(&mut waits));
+    for _ in 0..rounds {
+        waits.push(plant.round()?);
+        progress.inc(1);
+    }
+    progress.finish_and_clear();
+    plant.stop()?;
+    let mut echoes = echoes;
+    let ended = Instant::now() + Duration::from_secs(5);
+    for (_, child) in &mut echoes.children {
+        while child.try_wait()?.is_none() && Instant::now() < ended {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+    Ok(BusRun {
+        bus: bus_mode,
+        zones,
+        hop_there_and_back: hop,
+        round: Waits::of(waits),
+    })
+}
+
+pub fn run(zones: u32, hops: u64, rounds: u64, out: &Path, json: bool) -> Result<()> {
+    if zones == 0 {
+        bail!("--zones must be at least 1");
+    }
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("cannot create the bench folder {}", out.display()))?;
+    eprintln!(
+        "bench: the swarm's messages alone, {zones} zones, {hops} hops and {rounds} rounds on each bus, no EnergyPlus"
+    );
+    let mut runs = Vec::new();
+    for bus_mode in [BusMode::Mesh, BusMode::Router] {
+        let name = format!("{bus_mode:?}").to_lowercase();
+        let logs: PathBuf = out.join(&name);
+        std::fs::create_dir_all(&logs)?;
+        let run = measure(bus_mode, zones, hops, rounds, &logs).with_context(|| {
+            format!(
+                "the {name} bus's bench failed (node logs in {})",
+                logs.display()
+            )
+        })?;
+        eprintln!(
+            "  {name:<6} hop p50 {:.0} us, round p50 {:.0} us",
+            run.hop_there_and_back.p50_us, run.round.p50_us
+        );
+        runs.push(run);
+    }
+    let report = BusBench {
+        goal_round_p50_us: 100.0,
+        runs,
+    };
+    write_json(&out.join("bench-bus.json"), &report)?;
+    if json {
+        return print_json(&report);
+    }
+    println!(
+        "{:<40} {:>9} {:>9}",
+        "messages only (no engine, no logic)", "p50 (us)", "p99 (us)"
+    );
+    for run in &report.runs {
+        let bus = format!("{:?}", run.bus).to_lowercase();
+        for (what, waits) in [
+            ("one hop there and back", &run.hop_there_and_back),
+            ("lock-step round", &run.round),
+        ] {
+            println!(
+                "{:<40} {:>9.0} {:>9.0}",
+                format!("{bus}, {} zones: {what}", run.zones),
+                waits.p50_us,
+                waits.p99_us
+            );
+        }
+    }
+    println!(
+        "goal for the swarm's round: p50 <= {:.0} us",
+        report.goal_round_p50_us
+    );
+    Ok(())
+}
