@@ -27,12 +27,25 @@ use crate::baseline::count_progress;
 use crate::bus::{self, Bus, Incoming, MeshPeer};
 use crate::nodes::{Link, next_event, wait_for_nodes};
 use crate::output::{percentile, print_json, write_json};
-use crate::swarm::BusMode;
+use crate::swarm::{BusConfig, BusMode};
 
 /// How long one answer may take before the benchmark gives up on a node.
 const ANSWER_WITHIN: Duration = Duration::from_secs(5);
+/// How long a warm-up exchange waits before it sends its step again.
+const RESEND: Duration = Duration::from_millis(200);
 /// Rounds run before any is timed, while zenoh settles its routes.
 const WARM_UP: u64 = 500;
+
+/// The swarm's default transport (loopback host, low-latency setting), which every session of
+/// the bench uses.
+fn transport() -> BusConfig {
+    BusConfig::default()
+}
+
+/// An endpoint on the bench's host.
+fn endpoint(port: u16) -> String {
+    format!("tcp/{}:{port}", transport().host)
+}
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum EchoRole {
@@ -67,7 +80,11 @@ pub struct EchoArgs {
 pub fn echo(args: EchoArgs) -> Result<()> {
     crate::nodes::exit_with_parent();
     let link = Link::from_flags(args.endpoint.as_ref(), args.listen.as_ref(), &args.peer)?;
-    let mut bus = link.connect(&args.run_id, true, Duration::from_secs(30))?;
+    let mut bus = link.connect(
+        &args.run_id,
+        transport().low_latency,
+        Duration::from_secs(30),
+    )?;
     let (tx, events) = std::sync::mpsc::channel();
     let name = match args.role {
         EchoRole::Zone => {
@@ -211,12 +228,12 @@ impl Echoes {
         let mut roles = vec![("controller".to_string(), "controller", 0)];
         roles.extend((0..zones).map(|i| (format!("zone-{i}"), "zone", i)));
         let listens: Vec<MeshPeer> = match bus {
-            BusMode::Mesh => bus::free_mesh_ports("127.0.0.1", roles.len())?
+            BusMode::Mesh => bus::free_mesh_ports(&transport().host, roles.len())?
                 .into_iter()
                 .zip(MeshPeer::ids(roles.len()))
                 .map(|(port, id)| MeshPeer {
                     id,
-                    endpoint: format!("tcp/127.0.0.1:{port}"),
+                    endpoint: endpoint(port),
                 })
                 .collect(),
             BusMode::Router => Vec::new(),
@@ -269,20 +286,40 @@ struct Plant {
     step: u64,
 }
 
+/// What the plant sends out and waits to hear back.
+#[derive(Clone, Copy)]
+enum Exchange {
+    /// A command to zone 0, its actuation back.
+    Hop,
+    /// The site and every zone's sensors out, every zone's actuation back.
+    Round,
+}
+
 impl Plant {
-    /// Waits for the actuations of the current step from each of `zones`.
-    fn gather(&mut self, zones: &[u32]) -> Result<()> {
-        let mut missing: Vec<u32> = zones.to_vec();
-        let deadline = Instant::now() + ANSWER_WITHIN;
+    /// One exchange of the next step. Seconds from the plant's last put to the last
+    /// actuation. While warming up, a step that gets no full answer within `RESEND` is sent
+    /// again (zenoh may still be settling its routes); a timed one must be answered.
+    fn exchange(&mut self, what: Exchange, warming_up: bool) -> Result<f64> {
+        self.step += 1;
+        let zones: Vec<u32> = match what {
+            Exchange::Hop => vec![0],
+            Exchange::Round => (0..self.zones).collect(),
+        };
+        let mut missing = zones.clone();
+        let started = Instant::now();
+        let mut sent = self.send(what)?;
         while !missing.is_empty() {
-            match next_event(
-                &self.events,
-                deadline.saturating_duration_since(Instant::now()),
-            ) {
+            let wait = if warming_up { RESEND } else { ANSWER_WITHIN };
+            match next_event(&self.events, wait.saturating_sub(sent.elapsed())) {
                 Ok(Incoming::Actuation(zone, a)) if step_of(&a.header) == self.step => {
                     missing.retain(|&z| z != zone);
                 }
                 Ok(_) => {}
+                Err(RecvTimeoutError::Timeout)
+                    if warming_up && started.elapsed() < ANSWER_WITHIN =>
+                {
+                    sent = self.send(what)?;
+                }
                 Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => bail!(
                     "no actuation of step {} from zones {missing:?} within {} s (see the logs of the bench's nodes)",
                     self.step,
@@ -290,53 +327,47 @@ impl Plant {
                 ),
             }
         }
-        Ok(())
-    }
-
-    /// One hop there and back: a command to zone 0 and its actuation. Seconds waited.
-    fn ping(&mut self) -> Result<f64> {
-        self.step += 1;
-        let command = ZoneCommand {
-            header: Some(header(&self.bus, self.step)),
-            zone: 0,
-            command: Some(zone_command::Command::Policy(ComfortPolicy::On as i32)),
-            controller: "bench".into(),
-        };
-        self.bus.put(&Topic::ZoneCommand(0), &command)?;
-        let sent = Instant::now();
-        self.gather(&[0])?;
         Ok(sent.elapsed().as_secs_f64())
     }
 
-    /// One lock-step round: the site and every zone's sensors out, their actuations back.
-    /// Seconds waited.
-    fn round(&mut self) -> Result<f64> {
-        self.step += 1;
+    /// Puts the current step's messages of `what`; returns when the last was put.
+    fn send(&self, what: Exchange) -> Result<Instant> {
         let header = Some(header(&self.bus, self.step));
-        let site = SiteObservation {
-            header: header.clone(),
-            outdoor_drybulb_c: 5.0,
-            outdoor_rh_pct: 60.0,
-            working_hours: true,
-            zone_count: self.zones,
-            ..Default::default()
-        };
-        self.bus.put(&Topic::Site, &site)?;
-        for zone in 0..self.zones {
-            let sensors = ZoneSensors {
-                header: header.clone(),
-                zone,
-                temperature_c: 22.0,
-                rh_pct: 40.0,
-                heating_setpoint_c: 21.7,
-                cooling_setpoint_c: 23.3,
-                ..Default::default()
-            };
-            self.bus.put(&Topic::ZoneSensors(zone), &sensors)?;
+        match what {
+            Exchange::Hop => {
+                let command = ZoneCommand {
+                    header,
+                    zone: 0,
+                    command: Some(zone_command::Command::Policy(ComfortPolicy::On as i32)),
+                    controller: "bench".into(),
+                };
+                self.bus.put(&Topic::ZoneCommand(0), &command)?;
+            }
+            Exchange::Round => {
+                let site = SiteObservation {
+                    header: header.clone(),
+                    outdoor_drybulb_c: 5.0,
+                    outdoor_rh_pct: 60.0,
+                    working_hours: true,
+                    zone_count: self.zones,
+                    ..Default::default()
+                };
+                self.bus.put(&Topic::Site, &site)?;
+                for zone in 0..self.zones {
+                    let sensors = ZoneSensors {
+                        header: header.clone(),
+                        zone,
+                        temperature_c: 22.0,
+                        rh_pct: 40.0,
+                        heating_setpoint_c: 21.7,
+                        cooling_setpoint_c: 23.3,
+                        ..Default::default()
+                    };
+                    self.bus.put(&Topic::ZoneSensors(zone), &sensors)?;
+                }
+            }
         }
-        let sent = Instant::now();
-        self.gather(&(0..self.zones).collect::<Vec<_>>())?;
-        Ok(sent.elapsed().as_secs_f64())
+        Ok(Instant::now())
     }
 
     fn stop(&self) -> Result<()> {
@@ -389,29 +420,30 @@ struct BusBench {
 /// The two patterns on one bus: `hops` pings, then `rounds` rounds, after a warm-up.
 fn measure(bus_mode: BusMode, zones: u32, hops: u64, rounds: u64, logs: &Path) -> Result<BusRun> {
     let run_id = format!("bench-bus-{:x}", bus::launch_seed() & 0xffff_ffff);
-    let ports = bus::free_mesh_ports("127.0.0.1", 1)?;
+    let low_latency = transport().low_latency;
+    let ports = bus::free_mesh_ports(&transport().host, 1)?;
     let mut ids = MeshPeer::ids(1);
     let first = MeshPeer {
         id: ids.remove(0),
-        endpoint: format!("tcp/127.0.0.1:{}", ports[0]),
+        endpoint: endpoint(ports[0]),
     };
     // The router, or the plant's own peer: in the swarm the plant is a peer of its own and
     // the launcher another, here they are one (a floor may leave out a process).
-    let (_router, plant_bus) = match bus_mode {
+    let (_router, mut plant_bus) = match bus_mode {
         BusMode::Mesh => (
             None,
-            Bus::attach(bus::start_mesh_peer(&first, true)?, &run_id)?,
+            Bus::attach(bus::start_mesh_peer(&first, low_latency)?, &run_id)?,
         ),
         BusMode::Router => {
-            let router = bus::start_router(&first.endpoint, true)?;
-            (Some(router), Bus::connect(&first.endpoint, &run_id, true)?)
+            let router = bus::start_router(&first.endpoint, low_latency)?;
+            let plant = Bus::connect(&first.endpoint, &run_id, low_latency)?;
+            (Some(router), plant)
         }
     };
-    let mut plant_bus = plant_bus;
     let (tx, events) = std::sync::mpsc::channel();
     plant_bus.subscribe(&plant_bus.keys.all_zones("actuation"), tx.clone())?;
     plant_bus.watch_alive(tx)?;
-    let echoes = Echoes::start(bus_mode, zones, &run_id, &first, logs)?;
+    let mut echoes = Echoes::start(bus_mode, zones, &run_id, &first, logs)?;
     wait_for_nodes(&events, &echoes.names(), Duration::from_secs(30))?;
     let mut plant = Plant {
         bus: plant_bus,
@@ -422,23 +454,22 @@ fn measure(bus_mode: BusMode, zones: u32, hops: u64, rounds: u64, logs: &Path) -
     let label = format!("{bus_mode:?} bus").to_lowercase();
     let progress = count_progress(WARM_UP * 2 + hops + rounds, "exchange", &label, true);
     for _ in 0..WARM_UP {
-        plant.ping()?;
-        plant.round()?;
+        plant.exchange(Exchange::Hop, true)?;
+        plant.exchange(Exchange::Round, true)?;
         progress.inc(2);
     }
     let mut waits = Vec::new();
     for _ in 0..hops {
-        waits.push(plant.ping()?);
+        waits.push(plant.exchange(Exchange::Hop, false)?);
         progress.inc(1);
     }
     let hop = Waits::of(std::mem::take(&mut waits));
     for _ in 0..rounds {
-        waits.push(plant.round()?);
+        waits.push(plant.exchange(Exchange::Round, false)?);
         progress.inc(1);
     }
     progress.finish_and_clear();
     plant.stop()?;
-    let mut echoes = echoes;
     let ended = Instant::now() + Duration::from_secs(5);
     for (_, child) in &mut echoes.children {
         while child.try_wait()?.is_none() && Instant::now() < ended {
