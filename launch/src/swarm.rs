@@ -50,8 +50,8 @@ pub enum BusMode {
     /// controllers join by connecting to it.
     #[default]
     Router,
-    /// Every node a zenoh peer linked to every other (a full mesh of Unix sockets the launcher
-    /// hands out; no router hop, no scouting): the round about half as long. Outside sessions
+    /// Every node a zenoh peer linked to every other (a full mesh over loopback TCP ports the
+    /// launcher hands out; no router hop, no scouting): the round about half as long. Outside sessions
     /// join as clients of the launcher's endpoint, as with the router.
     Mesh,
 }
