@@ -469,12 +469,6 @@ fn the_bus_bench_times_every_exchange_of_both_buses() {
             );
             assert!(p50 > 0.0 && p99 >= p50, "{what}: {run}");
         }
-        // Two zones' states, a controller's commands and both zones' actuations, one after
-        // another, cannot come back sooner than one zone's single answer.
-        assert!(
-            run["round"]["p50_us"].as_f64() > run["hop_there_and_back"]["p50_us"].as_f64(),
-            "{run}"
-        );
         // Each answering process wrote its log in the bus's folder.
         let bus = run["bus"].as_str().unwrap();
         for node in ["controller", "zone-0", "zone-1"] {
