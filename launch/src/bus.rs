@@ -7,7 +7,7 @@ use std::collections::HashMap;
 use std::sync::Mutex;
 use std::sync::mpsc::Sender;
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Result, anyhow, bail};
 use vavswarm_proto::v1::*;
 use vavswarm_proto::{Keys, Message, Topic};
 use zenoh::Wait;
@@ -163,12 +163,12 @@ pub fn start_mesh_peer(me: &MeshPeer, low_latency: bool) -> Result<zenoh::Sessio
         .map_err(|e| anyhow!("cannot listen on {endpoint} for the swarm's mesh: {e}"))
 }
 
-/// `count` free TCP ports on `host` for a mesh's nodes, below the kernel's range of ephemeral
-/// ports: a port in that range, found free and handed to a node, could be taken as the local
-/// port of any outgoing connection before the node listened on it (a test suite run three
-/// times at once saw a zone fail to listen three times running). Each launch starts at a
-/// random place, so launches side by side rarely try the same ports.
-pub fn free_mesh_ports(host: &str, count: usize) -> Result<Vec<u16>> {
+/// `count` free TCP ports on `host` to listen on (the launcher's, a mesh's nodes'), below the
+/// kernel's range of ephemeral ports: a port in that range, found free and handed to a node,
+/// could be taken as the local port of any outgoing connection before the node listened on it
+/// (a test suite run three times at once saw a zone fail to listen three times running). Each
+/// launch starts at a random place, so launches side by side rarely try the same ports.
+pub fn free_listen_ports(host: &str, count: usize) -> Result<Vec<u16>> {
     let (low, high) = (10_000u16, first_ephemeral_port().max(10_001));
     let span = u32::from(high - low);
     let seed = launch_seed() as u32;
@@ -184,7 +184,7 @@ pub fn free_mesh_ports(host: &str, count: usize) -> Result<Vec<u16>> {
     }
     if ports.len() < count {
         bail!(
-            "only {} free ports on {host} below {high} for the swarm's mesh",
+            "only {} free ports on {host} below {high} for the swarm to listen on",
             ports.len()
         );
     }
@@ -206,12 +206,6 @@ fn first_ephemeral_port() -> u16 {
         .ok()
         .and_then(|range| range.split_whitespace().next()?.parse().ok())
         .unwrap_or(32768)
-}
-
-/// A free TCP port on loopback, for the router.
-pub fn free_loopback_port() -> Result<u16> {
-    let listener = std::net::TcpListener::bind("127.0.0.1:0").context("no free loopback port")?;
-    Ok(listener.local_addr()?.port())
 }
 
 /// One node's connection to its swarm.
@@ -391,8 +385,8 @@ mod tests {
     }
 
     #[test]
-    fn mesh_ports_are_distinct_free_and_below_the_ephemeral_range() {
-        let ports = free_mesh_ports("127.0.0.1", 12).unwrap();
+    fn listen_ports_are_distinct_free_and_below_the_ephemeral_range() {
+        let ports = free_listen_ports("127.0.0.1", 12).unwrap();
         let distinct: std::collections::BTreeSet<&u16> = ports.iter().collect();
         assert_eq!(distinct.len(), 12);
         for port in &ports {

@@ -228,7 +228,7 @@ impl Echoes {
         let mut roles = vec![("controller".to_string(), "controller", 0)];
         roles.extend((0..zones).map(|i| (format!("zone-{i}"), "zone", i)));
         let listens: Vec<MeshPeer> = match bus {
-            BusMode::Mesh => bus::free_mesh_ports(&transport().host, roles.len())?
+            BusMode::Mesh => bus::free_listen_ports(&transport().host, roles.len())?
                 .into_iter()
                 .zip(MeshPeer::ids(roles.len()))
                 .map(|(port, id)| MeshPeer {
@@ -421,7 +421,7 @@ struct BusBench {
 fn measure(bus_mode: BusMode, zones: u32, hops: u64, rounds: u64, logs: &Path) -> Result<BusRun> {
     let run_id = format!("bench-bus-{:x}", bus::launch_seed() & 0xffff_ffff);
     let low_latency = transport().low_latency;
-    let ports = bus::free_mesh_ports(&transport().host, 1)?;
+    let ports = bus::free_listen_ports(&transport().host, 1)?;
     let mut ids = MeshPeer::ids(1);
     let first = MeshPeer {
         id: ids.remove(0),

@@ -243,7 +243,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
     }
 
     let port = if swarm.bus.port == 0 {
-        bus::free_loopback_port()?
+        bus::free_listen_ports(&swarm.bus.host, 1)?[0]
     } else {
         swarm.bus.port
     };
@@ -268,7 +268,13 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         id: ids.next().unwrap_or_default(),
         endpoint: endpoint.clone(),
     };
-    let listens = bus::free_mesh_ports(&swarm.bus.host, ids.len())?
+    let session = if mesh {
+        bus::start_mesh_peer(&launcher_peer, swarm.bus.low_latency)?
+    } else {
+        bus::start_router(&endpoint, swarm.bus.low_latency)?
+    };
+    // Drawn once the launcher listens, so no node is handed the launcher's own port.
+    let listens = bus::free_listen_ports(&swarm.bus.host, ids.len())?
         .into_iter()
         .zip(ids)
         .map(|(port, id)| MeshPeer {
@@ -276,11 +282,6 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
             endpoint: format!("tcp/{}:{port}", swarm.bus.host),
         })
         .collect::<Vec<_>>();
-    let session = if mesh {
-        bus::start_mesh_peer(&launcher_peer, swarm.bus.low_latency)?
-    } else {
-        bus::start_router(&endpoint, swarm.bus.low_latency)?
-    };
     eprintln!(
         "vavswarm: run {run_id}, {} on {endpoint}, run folder {}",
         if mesh { "mesh" } else { "router" },

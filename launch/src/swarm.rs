@@ -66,7 +66,7 @@ pub struct BusConfig {
     /// Loopback address of the router the launcher starts.
     #[serde(default = "default_host")]
     pub host: String,
-    /// TCP port; 0 picks a free one.
+    /// TCP port; 0 picks a free one (below the kernel's ephemeral range, as the nodes').
     #[serde(default)]
     pub port: u16,
     /// zenoh's low-latency transport: a put is written to the socket by the thread that
