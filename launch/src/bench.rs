@@ -147,6 +147,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
 }
 
+/// The swarm issue's goal for the lock-step round's p50, µs.
+pub const ROUND_P50_GOAL_US: f64 = 100.0;
+
 /// Control steps in a 365-day year at 5-minute steps, for extrapolating to an epoch.
 const YEAR_STEPS: f64 = 365.0 * 24.0 * 12.0;
 
@@ -383,7 +386,7 @@ fn swarm(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
         steps,
         plant_alone_s: alone_s,
         goal_ratio: 1.5,
-        goal_p50_us: 100.0,
+        goal_p50_us: ROUND_P50_GOAL_US,
         swarms,
     };
     write_json(&out.join("bench-swarm.json"), &report)?;

@@ -511,7 +511,7 @@ pub fn run(zones: u32, hops: u64, rounds: u64, out: &Path, json: bool) -> Result
         runs.push(run);
     }
     let report = BusBench {
-        goal_round_p50_us: 100.0,
+        goal_round_p50_us: crate::bench::ROUND_P50_GOAL_US,
         runs,
     };
     write_json(&out.join("bench-bus.json"), &report)?;
