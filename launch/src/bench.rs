@@ -291,7 +291,7 @@ struct SwarmBench {
     plant_alone_s: f64,
     goal_ratio: f64,
     goal_p50_us: f64,
-    /// The swarm on each bus: the mesh (the default), then through the router.
+    /// The swarm on each bus: the mesh, then through the router (the default).
     swarms: Vec<SwarmRun>,
 }
 

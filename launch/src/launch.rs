@@ -1,6 +1,6 @@
-//! `vavswarm launch`: starts a swarm from its swarm file — its zenoh mesh peer or router, then
-//! one OS process per node — supervises it (restart policies, Ctrl-C), shows progress in
-//! simulated days, and prints the KPIs the recorder computed from what crossed the bus.
+//! `vavswarm launch`: starts a swarm from its swarm file — the zenoh router, then one OS
+//! process per node — supervises it (restart policies, Ctrl-C), shows progress in simulated
+//! days, and prints the KPIs the recorder computed from what crossed the bus.
 
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
@@ -409,7 +409,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         std::thread::sleep(Duration::from_millis(20));
     };
     progress.finish_and_clear();
-    // The launcher hosts the router or its mesh peer: its cost is the bus's.
+    // The launcher hosts the router: its cost is the bus's.
     crate::nodes::cpu::record(&run_dir, "launcher");
     if !completed {
         // The reason is in the plant's own words, at the end of its log.

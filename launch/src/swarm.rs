@@ -48,11 +48,11 @@ fn default_name() -> String {
 pub enum BusMode {
     /// Every node a client of one router the launcher starts: outside gateways and
     /// controllers join by connecting to it.
+    #[default]
     Router,
     /// Every node a zenoh peer linked to every other (a full mesh over loopback TCP ports the
     /// launcher hands out; no router hop, no scouting): the round about half as long. Outside sessions
     /// join as clients of the launcher's endpoint, as with the router.
-    #[default]
     Mesh,
 }
 
@@ -60,7 +60,7 @@ pub enum BusMode {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BusConfig {
-    /// Mesh (the default) or router.
+    /// Router (the default) or mesh.
     #[serde(default)]
     pub mode: BusMode,
     /// Loopback address of the router the launcher starts.
