@@ -248,7 +248,11 @@ impl Bus {
         let session = zenoh::open(mesh_config(&me.id, &me.endpoint, peers, low_latency)?)
             .wait()
             .map_err(|e| anyhow!("cannot join the swarm's mesh on {}: {e}", me.endpoint))?;
-        let deadline = std::time::Instant::now() + within;
+        let started = std::time::Instant::now();
+        let deadline = started + within;
+        // Said once, after a while, so that a mesh that never forms leaves in this node's log
+        // which of its links were missing (one CI run had a node that never came alive).
+        let mut reported = false;
         loop {
             let linked: Vec<String> = session
                 .info()
@@ -262,7 +266,19 @@ impl Bus {
                 .map(|p| p.endpoint.clone())
                 .collect();
             if missing.is_empty() {
+                tracing::info!(
+                    links = peers.len(),
+                    ms = started.elapsed().as_millis() as u64,
+                    "mesh links up"
+                );
                 break;
+            }
+            if !reported && started.elapsed() >= std::time::Duration::from_secs(5) {
+                tracing::warn!(
+                    missing = missing.join(", "),
+                    "still no mesh link to these endpoints after 5 s"
+                );
+                reported = true;
             }
             if std::time::Instant::now() >= deadline {
                 bail!(
@@ -342,6 +358,7 @@ impl Bus {
             .declare_token(key.clone())
             .wait()
             .map_err(|e| anyhow!("cannot declare liveliness on {key}: {e}"))?;
+        tracing::info!(node, "declared alive");
         self.liveliness.push(token);
         Ok(())
     }
