@@ -191,6 +191,29 @@ pub fn free_listen_ports(host: &str, count: usize) -> Result<Vec<u16>> {
     Ok(ports)
 }
 
+/// A launch's mesh nodes as the others will know them: one of `ids` each, listening on a free
+/// port of `host` (below the ephemeral range).
+pub fn mesh_nodes(host: &str, ids: Vec<String>) -> Result<Vec<MeshPeer>> {
+    Ok(free_listen_ports(host, ids.len())?
+        .into_iter()
+        .zip(ids)
+        .map(|(port, id)| MeshPeer {
+            id,
+            endpoint: format!("tcp/{host}:{port}"),
+        })
+        .collect())
+}
+
+/// The flags that put node `index` of `nodes` into a mesh: where it listens, and a `--peer`
+/// for `first` (the launcher's peer) and for every node started before it.
+pub fn mesh_flags(first: &MeshPeer, nodes: &[MeshPeer], index: usize) -> Vec<String> {
+    let mut flags = vec!["--listen".to_string(), nodes[index].to_string()];
+    for peer in std::iter::once(first).chain(&nodes[..index]) {
+        flags.extend(["--peer".to_string(), peer.to_string()]);
+    }
+    flags
+}
+
 /// A number that differs between launches: the clock's nanoseconds, with the process id to
 /// tell apart launches in the same instant.
 pub fn launch_seed() -> u64 {

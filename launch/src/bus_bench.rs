@@ -228,14 +228,7 @@ impl Echoes {
         let mut roles = vec![("controller".to_string(), "controller", 0)];
         roles.extend((0..zones).map(|i| (format!("zone-{i}"), "zone", i)));
         let listens: Vec<MeshPeer> = match bus {
-            BusMode::Mesh => bus::free_listen_ports(&transport().host, roles.len())?
-                .into_iter()
-                .zip(MeshPeer::ids(roles.len()))
-                .map(|(port, id)| MeshPeer {
-                    id,
-                    endpoint: endpoint(port),
-                })
-                .collect(),
+            BusMode::Mesh => bus::mesh_nodes(&transport().host, MeshPeer::ids(roles.len()))?,
             BusMode::Router => Vec::new(),
         };
         let mut echoes = Echoes {
@@ -253,12 +246,7 @@ impl Echoes {
                 zones.to_string(),
             ];
             match bus {
-                BusMode::Mesh => {
-                    args.extend(["--listen".to_string(), listens[index].to_string()]);
-                    for peer in std::iter::once(first).chain(&listens[..index]) {
-                        args.extend(["--peer".to_string(), peer.to_string()]);
-                    }
-                }
+                BusMode::Mesh => args.extend(bus::mesh_flags(first, &listens, index)),
                 BusMode::Router => args.extend(["--endpoint".to_string(), first.endpoint.clone()]),
             }
             let log = std::fs::File::create(logs.join(format!("{name}.log")))?;

@@ -274,14 +274,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         bus::start_router(&endpoint, swarm.bus.low_latency)?
     };
     // Drawn once the launcher listens, so no node is handed the launcher's own port.
-    let listens = bus::free_listen_ports(&swarm.bus.host, ids.len())?
-        .into_iter()
-        .zip(ids)
-        .map(|(port, id)| MeshPeer {
-            id,
-            endpoint: format!("tcp/{}:{port}", swarm.bus.host),
-        })
-        .collect::<Vec<_>>();
+    let listens = bus::mesh_nodes(&swarm.bus.host, ids.collect())?;
     eprintln!(
         "vavswarm: run {run_id}, {} on {endpoint}, run folder {}",
         if mesh { "mesh" } else { "router" },
@@ -298,10 +291,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
             resolved.display().to_string(),
         ];
         if mesh {
-            args.extend(["--listen".to_string(), listens[index].to_string()]);
-            for peer in std::iter::once(&launcher_peer).chain(&listens[..index]) {
-                args.extend(["--peer".to_string(), peer.to_string()]);
-            }
+            args.extend(bus::mesh_flags(&launcher_peer, &listens, index));
         } else {
             args.extend(["--endpoint".to_string(), endpoint.clone()]);
         }
