@@ -6,6 +6,9 @@
 //! Temperature and humidity figures count (zone, step) pairs in working hours (the record's
 //! `working_hours` flag); energy, signal changes and heat-transfer figures count every step.
 //! Shares are percentages; a share with nothing to count is 0.
+//!
+//! A record whose energy is NaN has no meter behind it (a site without an energy meter): the
+//! episode's energy is then unknown, `null` in the summary, never zero.
 
 use std::collections::BTreeMap;
 
@@ -120,13 +123,14 @@ pub struct EpisodeKpis {
     pub heat_transfer: SpreadFigures,
 }
 
-/// HVAC electricity of an episode.
+/// HVAC electricity of an episode; `None` (null) where a record did not know it (NaN: no
+/// meter), never a zero.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EnergyKpis {
-    pub hvac_mj: f64,
-    pub heating_mj: f64,
-    pub cooling_mj: f64,
-    pub fan_mj: f64,
+    pub hvac_mj: Option<f64>,
+    pub heating_mj: Option<f64>,
+    pub cooling_mj: Option<f64>,
+    pub fan_mj: Option<f64>,
     /// HVAC electricity per floor area, kWh/m² (`None` without a floor area).
     pub hvac_kwh_per_m2: Option<f64>,
 }
@@ -152,6 +156,11 @@ pub fn saving_pct(run_mj: f64, baseline_mj: f64) -> f64 {
     } else {
         f64::NAN
     }
+}
+
+/// A sum of joules in MJ, `None` when a NaN (an unknown step's energy) went into it.
+fn known_mj(sum_j: f64) -> Option<f64> {
+    sum_j.is_finite().then_some(sum_j / J_PER_MJ)
 }
 
 /// Distance (°F) of `t_f` outside `band`, 0 inside.
@@ -279,9 +288,12 @@ impl Kpis {
             record.cooling_energy_j,
             record.fan_energy_j,
         ];
+        // NaN is "not known" (no meter); anything else must be a real, non-negative figure.
         let usable = time.step_hours.is_finite()
             && time.step_hours >= 0.0
-            && energies.iter().all(|e| e.is_finite() && *e >= 0.0)
+            && energies
+                .iter()
+                .all(|e| e.is_nan() || (e.is_finite() && *e >= 0.0))
             && !record.zones.is_empty();
         if !usable {
             return Err(DropReason::Invalid);
@@ -404,11 +416,11 @@ impl Kpis {
             working_steps: sums.working_steps,
             hours: sums.hours,
             energy: EnergyKpis {
-                hvac_mj: sums.hvac_j / J_PER_MJ,
-                heating_mj: sums.heating_j / J_PER_MJ,
-                cooling_mj: sums.cooling_j / J_PER_MJ,
-                fan_mj: sums.fan_j / J_PER_MJ,
-                hvac_kwh_per_m2: (area_m2.is_finite() && area_m2 > 0.0)
+                hvac_mj: known_mj(sums.hvac_j),
+                heating_mj: known_mj(sums.heating_j),
+                cooling_mj: known_mj(sums.cooling_j),
+                fan_mj: known_mj(sums.fan_j),
+                hvac_kwh_per_m2: (area_m2.is_finite() && area_m2 > 0.0 && sums.hvac_j.is_finite())
                     .then(|| sums.hvac_j / J_PER_KWH / area_m2),
             },
             comfort: band(self.config.comfort_band_f, |z| z.comfort),
@@ -492,6 +504,7 @@ mod tests {
             mode: Mode::Commanded.into(),
             missed: false,
             dropped: 0,
+            offline: false,
         }
     }
 
@@ -569,8 +582,9 @@ mod tests {
         assert!(close(e.hours, 2.0));
 
         // Energy: 1 + 2 + 3 + 4 MJ, split 40/40/20; 10 MJ = 2.778 kWh over 100 m².
-        assert!(close(e.energy.hvac_mj, 10.0));
-        assert!(close(e.energy.heating_mj, 4.0) && close(e.energy.fan_mj, 2.0));
+        let mj = |v: Option<f64>| v.expect("energy known");
+        assert!(close(mj(e.energy.hvac_mj), 10.0));
+        assert!(close(mj(e.energy.heating_mj), 4.0) && close(mj(e.energy.fan_mj), 2.0));
         assert!(close(e.energy.hvac_kwh_per_m2.unwrap(), 10.0 / 3.6 / 100.0));
 
         // Comfort 71–74 °F: zone 0 out at steps 1 (+1) and 2 (−1), zone 1 at step 2 (+4).
@@ -621,11 +635,11 @@ mod tests {
             ..record(0, 9, true, records[0].zones.clone())
         };
         assert!(!kpis.add(&no_time));
-        let nan_energy = StepRecord {
-            hvac_energy_j: f64::NAN,
+        let negative_energy = StepRecord {
+            hvac_energy_j: -1.0,
             ..record(0, 10, true, records[0].zones.clone())
         };
-        assert!(!kpis.add(&nan_energy));
+        assert!(!kpis.add(&negative_energy));
         let three_zones = record(0, 11, true, vec![zone(72.0, 50.0, None); 3]);
         assert!(!kpis.add(&three_zones));
         assert!(!kpis.add(&StepRecord::default()), "no header");
@@ -640,8 +654,44 @@ mod tests {
         assert_eq!(s.zone_names, vec!["zone-0", "zone-1"]);
         let e = &s.episodes[0];
         assert_eq!(e.steps, 4);
-        assert!(close(e.energy.hvac_mj, 10.0), "nothing dropped was summed");
+        assert!(
+            close(e.energy.hvac_mj.unwrap(), 10.0),
+            "nothing dropped was summed"
+        );
         assert_eq!(e.energy.hvac_kwh_per_m2, None, "no floor area");
+    }
+
+    #[test]
+    fn a_step_without_a_meter_makes_the_energy_unknown_not_zero() {
+        let mut kpis = Kpis::new(RUN, KpiConfig::new(100.0, Vec::new()));
+        let records = episode();
+        for r in &records {
+            let unmetered = StepRecord {
+                hvac_energy_j: f64::NAN,
+                heating_energy_j: f64::NAN,
+                cooling_energy_j: f64::NAN,
+                fan_energy_j: f64::NAN,
+                ..r.clone()
+            };
+            assert!(
+                kpis.add(&unmetered),
+                "an unknown energy is no reason to drop"
+            );
+        }
+        let s = kpis.summary();
+        let e = &s.episodes[0];
+        assert_eq!(e.steps, 4);
+        assert_eq!(e.energy.hvac_mj, None);
+        assert_eq!(e.energy.hvac_kwh_per_m2, None);
+        let json = serde_json::to_value(&e.energy).unwrap();
+        assert!(json["hvac_mj"].is_null(), "{json}");
+        // The comfort figures do not need the meter.
+        assert!(close(e.comfort.violation_pct, 50.0));
+        let infinite = StepRecord {
+            hvac_energy_j: f64::INFINITY,
+            ..record(0, 12, true, records[0].zones.clone())
+        };
+        assert!(!kpis.add(&infinite));
     }
 
     #[test]

@@ -8,7 +8,9 @@ use vavswarm_plant::model::Variant;
 use vavswarm_plant::scenario::{MonthDay, Scenario};
 
 use crate::simulate::Control;
-use crate::{bench, compare, engine, heat_transfer, launcher, nodes, output, simulate, train};
+use crate::{
+    bench, compare, emulate, engine, heat_transfer, launcher, nodes, output, simulate, train,
+};
 
 #[derive(Parser)]
 #[command(
@@ -46,6 +48,10 @@ enum Command {
     Compare(compare::CompareArgs),
     /// Benchmarks, measured as ratios against a baseline in the same run.
     Bench(bench::BenchArgs),
+    /// Serve a swarm file's scenario, simulated in EnergyPlus and paced in real or accelerated
+    /// time, as one BACnet/IP or Modbus TCP field device per zone (and a site device): run the
+    /// same swarm file against it, hardware-in-the-loop without hardware.
+    Emulate(emulate::EmulateArgs),
     /// One node of a swarm (started by `vavswarm launch`; see docs/swarm.md to run one by hand).
     #[command(hide = true)]
     Node(nodes::NodeArgs),
@@ -221,6 +227,7 @@ fn run(command: Command, verbose: u8) -> Result<()> {
             }
         }
         Command::Bench(args) => bench::run(args),
+        Command::Emulate(args) => emulate::run(&args),
         Command::Train(args) => train::train(args),
         Command::Compare(args) => compare::run(args),
         Command::Evaluate(args) => train::evaluate(args),

@@ -45,6 +45,10 @@ pub struct LaunchArgs {
     /// same run folder, at the speed of the plant.
     #[arg(long)]
     pub in_process: bool,
+    /// With gateway zones and the wall clock: run the site's steps this many times faster
+    /// than real time (against an emulator; overrides `site.speed`).
+    #[arg(long)]
+    pub speed: Option<f64>,
     /// The `-v` count of the command line (set by it, not a flag of its own).
     #[arg(skip)]
     pub verbose: u8,
@@ -103,7 +107,7 @@ impl Node {
         if status.success() {
             return false;
         }
-        if self.role != Role::Plant {
+        if !matches!(self.role, Role::Plant | Role::Site) {
             return true;
         }
         #[cfg(unix)]
@@ -231,7 +235,17 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
     let mut swarm = SwarmFile::load(&args.swarm)?;
     if let Some(id) = &args.run_id {
         swarm.run_id = Some(id.clone());
+    }
+    if let Some(speed) = args.speed {
+        swarm.site.speed = speed;
+    }
+    if args.run_id.is_some() || args.speed.is_some() {
         swarm.validate()?;
+    }
+    if args.in_process && swarm.has_site() {
+        bail!(
+            "--in-process runs EnergyPlus in this process: a swarm whose zones are field devices (zones.source = \"gateway\") runs as processes only"
+        );
     }
     let run_id = swarm.resolve_run_id();
     let run_dir = args
@@ -326,11 +340,10 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
             Role::Recorder => swarm.recorder.restart,
             Role::Controller => swarm.controller.restart,
             Role::Zone(_) => swarm.zones.restart,
-            Role::Plant => Restart::Never,
-        };
-        let restart = match role {
             Role::Plant => swarm.plant.restart,
-            _ => restart,
+            // Its steps are wall-clock time, which a restarted site cannot re-run: it is not
+            // restarted (docs/known-issues.md).
+            Role::Site => Restart::Never,
         };
         nodes.push(Node::new(role, args, restart));
     }
@@ -399,7 +412,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
                 node.child = None;
                 node.exit = Some(status);
                 let again =
-                    node.restarts_after(&status) && (plant_running || node.role == Role::Plant);
+                    node.restarts_after(&status) && (plant_running || node.role == swarm.stepper());
                 match node.restart {
                     Restart::OnFailure {
                         max_restarts,
@@ -506,7 +519,9 @@ fn holes(run_dir: &Path) -> Vec<String> {
     }
     let recorded_mj = summary_energy_mj(&summary).unwrap_or(f64::NAN);
     let simulated_mj = plant.records_energy_j / 1e6;
-    if recorded_mj.to_bits() != simulated_mj.to_bits() {
+    // Unknown (NaN) on both sides is the same answer: a site without an energy meter.
+    let both_unknown = recorded_mj.is_nan() && simulated_mj.is_nan();
+    if recorded_mj.to_bits() != simulated_mj.to_bits() && !both_unknown {
         holes.push(format!(
             "the summary's HVAC electricity ({recorded_mj} MJ) is not the plant's ({simulated_mj} MJ)"
         ));

@@ -19,6 +19,7 @@ pub mod compare;
 pub mod console;
 pub mod controllers;
 pub mod direct;
+pub mod emulate;
 pub mod heat_transfer;
 pub mod journal;
 pub mod launcher;

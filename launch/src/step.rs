@@ -8,7 +8,8 @@ use vavswarm_plant::energyplus::{
     Observation, RunSummary, SimTime as PlantTime, StepEnergy, ZoneInfo, ZoneSetpoints,
 };
 use vavswarm_proto::v1::{
-    Header, Mode, SimTime, SiteObservation, StepRecord, ZoneActuation, ZoneSensors, ZoneStep,
+    Header, Mode, OutdoorSource, SimTime, SiteObservation, StepRecord, ZoneActuation, ZoneSensors,
+    ZoneStep,
 };
 
 /// What the plant reports when the episode is over (`plant.json`), bus or no bus.
@@ -20,10 +21,13 @@ pub struct PlantReport {
     /// Step records made (and published), one for each step simulated.
     pub records: u64,
     pub zones: Vec<ZoneInfo>,
-    /// EnergyPlus's own total of the HVAC electricity, J.
+    /// EnergyPlus's own total of the HVAC electricity (a site's: its meter's), J; null when
+    /// unknown (a site without a meter).
+    #[serde(deserialize_with = "nan_if_null")]
     pub hvac_energy_j: f64,
     /// The sum of the records' HVAC electricity, in step order, J: what the recorder's total
-    /// must equal to the bit when it holds every record.
+    /// must equal to the bit when it holds every record (null when unknown).
+    #[serde(deserialize_with = "nan_if_null")]
     pub records_energy_j: f64,
     /// Zone-steps whose actuation did not come (previous set points held).
     pub missed_zone_steps: u64,
@@ -43,6 +47,11 @@ pub struct PlantReport {
     pub barrier_wait_p50_us: f64,
     pub barrier_wait_p99_us: f64,
     pub seconds: f64,
+}
+
+/// A number written as null (serde_json's NaN) read back as NaN.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(<Option<f64> as serde::Deserialize>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// The episode a launch runs (one per launch).
@@ -89,6 +98,7 @@ pub fn site_message(run_id: &str, obs: &Observation) -> SiteObservation {
         cooling_energy_j: obs.last_step_energy.cooling_j,
         fan_energy_j: obs.last_step_energy.fans_j,
         zone_count: obs.zones.len() as u32,
+        outdoor_source: OutdoorSource::Simulator as i32,
     }
 }
 
@@ -199,6 +209,15 @@ impl PlantLedger {
         self.applied.clone()
     }
 
+    /// Marks the zones of the step just opened whose field device was offline.
+    pub fn mark_offline(&mut self, offline: &[bool]) {
+        if let Some(record) = self.pending.as_mut() {
+            for (zone, &offline) in record.zones.iter_mut().zip(offline) {
+                zone.offline = offline;
+            }
+        }
+    }
+
     /// Records completed so far.
     pub fn records(&self) -> u64 {
         self.records
@@ -241,6 +260,7 @@ impl PlantLedger {
                 mode: actuation.as_ref().map(|a| a.mode).unwrap_or_default(),
                 missed: actuation.is_none(),
                 dropped: actuation.as_ref().map_or(*last_dropped, |a| a.dropped),
+                offline: false,
             })
             .collect();
         StepRecord {
@@ -250,6 +270,7 @@ impl PlantLedger {
             outdoor_rh_pct: obs.site.outdoor_rh_pct,
             working_hours: site.working_hours,
             zones,
+            outdoor_source: site.outdoor_source,
             ..Default::default()
         }
     }

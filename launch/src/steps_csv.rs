@@ -5,7 +5,8 @@
 //! `outdoor_c`, `outdoor_rh`, `working_hours` (0/1), `hvac_j` (the step's own HVAC
 //! electricity), then per zone `i`: `zone{i}_t_c`, `zone{i}_rh` (at the step's start),
 //! `zone{i}_heat_sp_c`, `zone{i}_cool_sp_c` (in force during the step), `zone{i}_policy` and
-//! `zone{i}_mode` (the proto enums' numbers), `zone{i}_missed` (0/1), and last `reward`, the
+//! `zone{i}_mode` (the proto enums' numbers), `zone{i}_missed` (0/1), `zone{i}_offline` (0/1:
+//! a gateway zone whose device did not answer; its readings are NaN), and last `reward`, the
 //! paper's R of the step.
 
 use std::fs::File;
@@ -16,7 +17,7 @@ use anyhow::{Context, Result};
 use vavswarm_proto::v1::StepRecord;
 
 /// The per-zone columns, in order.
-const ZONE_FIELDS: [&str; 7] = [
+const ZONE_FIELDS: [&str; 8] = [
     "t_c",
     "rh",
     "heat_sp_c",
@@ -24,6 +25,7 @@ const ZONE_FIELDS: [&str; 7] = [
     "policy",
     "mode",
     "missed",
+    "offline",
 ];
 
 /// A `steps.csv` being written.
@@ -81,14 +83,15 @@ impl StepsCsv {
         for z in &r.zones {
             write!(
                 w,
-                ",{:.3},{:.2},{:.2},{:.2},{},{},{}",
+                ",{:.3},{:.2},{:.2},{:.2},{},{},{},{}",
                 z.temperature_c,
                 z.rh_pct,
                 z.heating_setpoint_c,
                 z.cooling_setpoint_c,
                 z.policy,
                 z.mode,
-                z.missed as u8
+                z.missed as u8,
+                z.offline as u8
             )?;
         }
         writeln!(w, ",{reward:.4}")

@@ -6,6 +6,9 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use vavswarm_agents::BuildingSchedule;
+use vavswarm_gateway::config::DeviceConfig;
+use vavswarm_gateway::gateway::GatewayConfig;
+use vavswarm_gateway::points::{DeviceKind, PointMap, Role as PointRole};
 use vavswarm_plant::scenario::Scenario;
 
 use crate::controllers::{ControllerSpec, spec_from_table};
@@ -35,6 +38,10 @@ pub struct SwarmFile {
     pub controller: ControllerSection,
     #[serde(default)]
     pub recorder: RecorderSection,
+    /// The site node, which paces the steps instead of the plant when the zones are field
+    /// devices (`zones.source = "gateway"`).
+    #[serde(default)]
+    pub site: SiteSection,
     /// `true`: every node journals what it acts on, and the plant keeps each record until the
     /// recorder has written it, so a node restarted after a crash carries on with nothing lost.
     /// `false` only to measure what that costs (`vavswarm bench swarm`): a restarted node then
@@ -262,13 +269,216 @@ impl Default for PlantSection {
     }
 }
 
+/// Where the zone agents' readings come from and where their set points go.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ZoneSource {
+    /// The plant node's EnergyPlus (the default).
+    #[default]
+    Simulated,
+    /// One field device per zone (`[[zones.devices]]`, BACnet/IP or Modbus TCP), and a site
+    /// node instead of the plant.
+    Gateway,
+}
+
+/// A field device as a swarm file holds it: the table as written (so the resolved swarm
+/// file in the run folder reads back the same) and what it means.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "toml::Table", into = "toml::Table")]
+pub struct Device {
+    table: toml::Table,
+    config: DeviceConfig,
+}
+
+impl TryFrom<toml::Table> for Device {
+    type Error = String;
+    fn try_from(table: toml::Table) -> Result<Self, String> {
+        let config = DeviceConfig::deserialize(toml::Value::Table(table.clone()))
+            .map_err(|e| e.message().trim_end().to_string())?;
+        config.validate()?;
+        Ok(Device { table, config })
+    }
+}
+
+impl From<Device> for toml::Table {
+    fn from(d: Device) -> toml::Table {
+        d.table
+    }
+}
+
+impl Device {
+    /// The device's configuration.
+    pub fn config(&self) -> &DeviceConfig {
+        &self.config
+    }
+
+    /// Makes a relative `registry` path absolute against `base` (the swarm file's folder),
+    /// so the resolved swarm file in the run folder names the same file.
+    fn resolve_registry(&mut self, base: &Path) {
+        let (DeviceConfig::Bacnet { registry, .. } | DeviceConfig::Modbus { registry, .. }) =
+            &mut self.config;
+        if let Some(path) = registry
+            && path.is_relative()
+        {
+            *path = base.join(&*path);
+            self.table.insert(
+                "registry".into(),
+                toml::Value::String(path.display().to_string()),
+            );
+        }
+    }
+
+    /// The validated point map of a device of `kind`.
+    pub fn point_map(&self, kind: DeviceKind) -> Result<PointMap> {
+        self.config
+            .point_map(kind, Path::new("."))
+            .map_err(|e| anyhow::anyhow!("{e}"))
+    }
+}
+
+/// Where the site node's clock comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ClockSource {
+    /// Local wall-clock time in `site.time_zone`, `site.speed` times as fast (the default).
+    #[default]
+    Wall,
+    /// The site device's clock point (an emulator's simulated time, or a building's): a step
+    /// begins each time it reaches the next step.
+    Device,
+}
+
+/// A day of the week, as the swarm file names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Weekday {
+    Mon,
+    Tue,
+    Wed,
+    Thu,
+    Fri,
+    Sat,
+    Sun,
+}
+
+impl Weekday {
+    /// The wire contract's day of week (1 Sunday .. 7 Saturday).
+    pub fn wire(self) -> u32 {
+        match self {
+            Weekday::Sun => 1,
+            Weekday::Mon => 2,
+            Weekday::Tue => 3,
+            Weekday::Wed => 4,
+            Weekday::Thu => 5,
+            Weekday::Fri => 6,
+            Weekday::Sat => 7,
+        }
+    }
+}
+
+/// The site node: the clock, the calendar and the outdoor conditions of a building whose
+/// zones are field devices.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SiteSection {
+    /// Wall-clock time (the default) or the site device's clock point.
+    #[serde(default)]
+    pub clock: ClockSource,
+    /// With the wall clock: how many times faster than real time the steps go (1: a step
+    /// every `60 / scenario.steps_per_hour` minutes). `vavswarm swarm --speed` overrides it.
+    #[serde(default = "default_speed")]
+    pub speed: f64,
+    /// With the wall clock: the building's IANA time zone (`America/New_York`); the
+    /// machine's own when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_zone: Option<String>,
+    /// The building's work days (default Monday to Friday): any other day counts as a
+    /// holiday in the calendar the controllers see.
+    #[serde(default = "default_work_days")]
+    pub work_days: Vec<Weekday>,
+    /// Holidays, `YYYY-MM-DD`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub holidays: Vec<String>,
+    /// Steps the episode lasts (wall clock; none: until stopped with Ctrl-C). With the
+    /// device clock the episode ends at the end of `scenario.run_period`, or after this
+    /// many steps if sooner.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steps: Option<u64>,
+    /// The site's field device: outdoor temperature and humidity, the HVAC energy meter and
+    /// the clock, whichever it maps. Without an outdoor point the weather file's current hour
+    /// is used (the records say so); without a meter the energy is unknown (never zero).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub device: Option<Device>,
+}
+
+fn default_speed() -> f64 {
+    1.0
+}
+
+fn default_work_days() -> Vec<Weekday> {
+    vec![
+        Weekday::Mon,
+        Weekday::Tue,
+        Weekday::Wed,
+        Weekday::Thu,
+        Weekday::Fri,
+    ]
+}
+
+impl Default for SiteSection {
+    fn default() -> Self {
+        SiteSection {
+            clock: ClockSource::default(),
+            speed: default_speed(),
+            time_zone: None,
+            work_days: default_work_days(),
+            holidays: Vec::new(),
+            steps: None,
+            device: None,
+        }
+    }
+}
+
+impl SiteSection {
+    /// The holidays as (year, month, day).
+    pub fn holiday_dates(&self) -> Result<Vec<(i16, i8, i8)>> {
+        self.holidays
+            .iter()
+            .enumerate()
+            .map(|(i, text)| {
+                let parse = || -> Option<(i16, i8, i8)> {
+                    let mut parts = text.trim().splitn(3, '-');
+                    let y = parts.next()?.parse().ok()?;
+                    let m = parts.next()?.parse().ok()?;
+                    let d = parts.next()?.parse().ok()?;
+                    ((1..=12).contains(&m) && (1..=31).contains(&d)).then_some((y, m, d))
+                };
+                parse().with_context(|| {
+                    format!("site.holidays[{i}]: {text:?} is not a date such as 2026-12-25")
+                })
+            })
+            .collect()
+    }
+}
+
 /// The zone agents: one template fanned out to `count` processes.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ZonesSection {
-    /// Zone processes; must equal the number of zones the plant controls.
+    /// Zone processes; must equal the number of zones the plant controls (or of devices).
     #[serde(default = "default_zones")]
     pub count: u32,
+    /// Simulated zones (the default) or field devices.
+    #[serde(default)]
+    pub source: ZoneSource,
+    /// With `source = "gateway"`: one field device per zone, in zone order
+    /// (`[[zones.devices]]`, each BACnet/IP or Modbus TCP with its point map;
+    /// docs/gateways.md).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub devices: Vec<Device>,
+    /// With `source = "gateway"`: how every zone's gateway polls, backs off and hands back.
+    #[serde(default)]
+    pub gateway: GatewayConfig,
     #[serde(default)]
     pub restart: Restart,
     /// The building's own schedule: what a zone follows when no controller commands it, and
@@ -286,6 +496,9 @@ impl Default for ZonesSection {
     fn default() -> Self {
         ZonesSection {
             count: default_zones(),
+            source: ZoneSource::default(),
+            devices: Vec::new(),
+            gateway: GatewayConfig::default(),
             restart: Restart::default(),
             schedule: BuildingSchedule::default(),
         }
@@ -401,8 +614,9 @@ impl SwarmFile {
     pub fn load(path: &Path) -> Result<SwarmFile> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("cannot read the swarm file {}", path.display()))?;
-        let swarm: SwarmFile = toml::from_str(&text)
+        let mut swarm: SwarmFile = toml::from_str(&text)
             .with_context(|| format!("{} is not a valid swarm file", path.display()))?;
+        swarm.resolve_registries(path.parent().unwrap_or(Path::new(".")));
         swarm
             .validate()
             .with_context(|| format!("{} is not a valid swarm file", path.display()))?;
@@ -431,6 +645,7 @@ impl SwarmFile {
             .validate()
             .map_err(|e| anyhow::anyhow!("zones.schedule: {e}"))?;
         self.validate_controllers()?;
+        self.validate_gateways()?;
         let t = &self.timeouts;
         if !(t.startup_s > 0.0 && t.startup_s.is_finite()) {
             bail!(
@@ -464,6 +679,89 @@ impl SwarmFile {
             );
         }
         Ok(())
+    }
+
+    /// Whether the zones are field devices (and a site node paces the steps).
+    pub fn has_site(&self) -> bool {
+        self.zones.source == ZoneSource::Gateway
+    }
+
+    fn validate_gateways(&self) -> Result<()> {
+        let site = &self.site;
+        if !(site.speed > 0.0 && site.speed.is_finite()) {
+            bail!("site.speed: {} must be a positive number", site.speed);
+        }
+        if let Some(tz) = &site.time_zone {
+            jiff::tz::TimeZone::get(tz).map_err(|e| {
+                anyhow::anyhow!("site.time_zone: {tz:?} is not a known time zone ({e})")
+            })?;
+        }
+        site.holiday_dates()?;
+        if site.work_days.is_empty() {
+            bail!("site.work_days: name at least one day, e.g. [\"mon\", \"tue\"]");
+        }
+        if site.steps == Some(0) {
+            bail!("site.steps must be at least 1");
+        }
+        if !self.has_site() {
+            if !self.zones.devices.is_empty() {
+                bail!(
+                    "zones.devices is set but zones.source is \"simulated\": set zones.source = \"gateway\" to use the devices"
+                );
+            }
+            return Ok(());
+        }
+        self.zones
+            .gateway
+            .validate()
+            .map_err(|e| anyhow::anyhow!("zones.gateway.{e}"))?;
+        let devices = self.zones.devices.len();
+        if devices != self.zones.count as usize {
+            bail!(
+                "zones.devices: {devices} devices for zones.count = {} zones; give one [[zones.devices]] per zone, in zone order",
+                self.zones.count
+            );
+        }
+        for (i, device) in self.zones.devices.iter().enumerate() {
+            let map = device
+                .point_map(DeviceKind::Zone)
+                .with_context(|| format!("zones.devices[{i}]"))?;
+            for role in [PointRole::ZoneTemperature, PointRole::ZoneHumidity] {
+                if map.get(role).is_none() {
+                    bail!("zones.devices[{i}]: the point map has no {role} point");
+                }
+            }
+        }
+        let site_map = match &site.device {
+            Some(device) => Some(device.point_map(DeviceKind::Site).context("site.device")?),
+            None => None,
+        };
+        if site.clock == ClockSource::Device
+            && site_map
+                .as_ref()
+                .is_none_or(|m| m.get(PointRole::Clock).is_none())
+        {
+            bail!("site.clock = \"device\" needs a site.device whose point map has a clock point");
+        }
+        if self.timeouts.waits != Waits::Deadline {
+            bail!(
+                "timeouts.waits: a site paced by a clock needs waits = \"deadline\" (a field device's zone is not waited for while it is away)"
+            );
+        }
+        Ok(())
+    }
+
+    /// Makes the devices' relative registry paths absolute against `base`, the folder of the
+    /// swarm file they were written in.
+    pub fn resolve_registries(&mut self, base: &Path) {
+        for device in self
+            .zones
+            .devices
+            .iter_mut()
+            .chain(self.site.device.as_mut())
+        {
+            device.resolve_registry(base);
+        }
     }
 
     fn validate_controllers(&self) -> Result<()> {
@@ -526,15 +824,25 @@ impl SwarmFile {
             roles.push(Role::Controller);
         }
         roles.extend((0..self.zones.count).map(Role::Zone));
-        roles.push(Role::Plant);
+        roles.push(self.stepper());
         roles
     }
 
-    /// The names of the nodes the plant waits for (all but itself).
+    /// The node that paces the steps: the plant, or the site with gateway zones.
+    pub fn stepper(&self) -> Role {
+        if self.has_site() {
+            Role::Site
+        } else {
+            Role::Plant
+        }
+    }
+
+    /// The names of the nodes the plant (or the site) waits for (all but itself).
     pub fn expected_nodes(&self) -> Vec<String> {
+        let stepper = self.stepper();
         self.roles()
             .iter()
-            .filter(|r| **r != Role::Plant)
+            .filter(|r| **r != stepper)
             .map(Role::name)
             .collect()
     }

@@ -7,7 +7,8 @@
 //! | `vavswarm/<run>/zone/<i>/sensors` | `ZoneSensors` | plant or gateway -> zone agent i |
 //! | `vavswarm/<run>/zone/<i>/state` | `ZoneState` | zone agent i -> controllers, recorder |
 //! | `vavswarm/<run>/zone/<i>/command` | `ZoneCommand` | controller -> zone agent i |
-//! | `vavswarm/<run>/zone/<i>/actuation` | `ZoneActuation` | zone agent i -> plant or gateway |
+//! | `vavswarm/<run>/zone/<i>/actuation` | `ZoneActuation` | zone agent i -> plant or site |
+//! | `vavswarm/<run>/zone/<i>/reading` | `ZoneReading` | gateway zone agent i -> site |
 //! | `vavswarm/<run>/episode` | `EpisodeControl` | launcher, plant -> all |
 //! | `vavswarm/<run>/record` | `StepRecord` | plant -> recorder |
 //! | `vavswarm/<run>/record/ack` | `RecordAck` | recorder -> plant |
@@ -43,6 +44,7 @@ pub enum Topic {
     ZoneState(u32),
     ZoneCommand(u32),
     ZoneActuation(u32),
+    ZoneReading(u32),
     Episode,
     Record,
     RecordAck,
@@ -75,6 +77,7 @@ impl Keys {
             Topic::ZoneState(i) => format!("{p}/zone/{i}/state"),
             Topic::ZoneCommand(i) => format!("{p}/zone/{i}/command"),
             Topic::ZoneActuation(i) => format!("{p}/zone/{i}/actuation"),
+            Topic::ZoneReading(i) => format!("{p}/zone/{i}/reading"),
             Topic::Episode => format!("{p}/episode"),
             Topic::Record => format!("{p}/record"),
             Topic::RecordAck => format!("{p}/record/ack"),
@@ -83,7 +86,8 @@ impl Keys {
         }
     }
 
-    /// Every zone's key of one kind: `kind` is "sensors", "state", "command" or "actuation".
+    /// Every zone's key of one kind: `kind` is "sensors", "state", "command", "actuation" or
+    /// "reading".
     pub fn all_zones(&self, kind: &str) -> String {
         format!("{}/zone/*/{kind}", self.prefix)
     }
@@ -121,6 +125,7 @@ impl Keys {
                     "state" => Some(Topic::ZoneState(i)),
                     "command" => Some(Topic::ZoneCommand(i)),
                     "actuation" => Some(Topic::ZoneActuation(i)),
+                    "reading" => Some(Topic::ZoneReading(i)),
                     _ => None,
                 }
             }
@@ -142,6 +147,7 @@ mod tests {
             Topic::ZoneState(5),
             Topic::ZoneCommand(12),
             Topic::ZoneActuation(3),
+            Topic::ZoneReading(7),
             Topic::Episode,
             Topic::Record,
             Topic::RecordAck,

@@ -251,6 +251,11 @@ impl Emulated {
         self.lock().writes.get(&role).copied().unwrap_or(0)
     }
 
+    /// The reading a role shows (before any injected fault).
+    pub fn reading(&self, role: Role) -> Option<f64> {
+        self.lock().readings.get(&role).copied()
+    }
+
     /// The priority array of a commandable role.
     pub fn priority_array(&self, role: Role) -> Option<[Option<f64>; 16]> {
         self.lock().commandable.get(&role).map(|c| c.slots)

@@ -3,8 +3,10 @@
 
 pub mod controller;
 pub mod cpu;
+pub mod field;
 pub mod plant;
 pub mod recorder;
+pub mod site;
 pub mod zone;
 
 use std::collections::BTreeSet;
@@ -26,6 +28,7 @@ pub enum NodeKind {
     Zone,
     Controller,
     Recorder,
+    Site,
 }
 
 /// One node of a swarm: its kind and, for a zone, which one. Its name (`plant`, `zone-3`,
@@ -36,6 +39,8 @@ pub enum Role {
     Zone(u32),
     Controller,
     Recorder,
+    /// The plant's stand-in when the zones are field devices: the clock and the records.
+    Site,
 }
 
 impl Role {
@@ -46,6 +51,7 @@ impl Role {
             Role::Zone(i) => format!("zone-{i}"),
             Role::Controller => "controller".into(),
             Role::Recorder => "recorder".into(),
+            Role::Site => "site".into(),
         }
     }
 
@@ -56,6 +62,7 @@ impl Role {
             Role::Zone(_) => NodeKind::Zone,
             Role::Controller => NodeKind::Controller,
             Role::Recorder => NodeKind::Recorder,
+            Role::Site => NodeKind::Site,
         }
     }
 
@@ -188,6 +195,7 @@ pub fn run(args: NodeArgs) -> Result<()> {
             "recorder".to_string(),
             recorder::run(&swarm, &run_dir, &link),
         ),
+        NodeKind::Site => ("site".to_string(), site::run(&swarm, &run_dir, &link)),
     };
     cpu::record(&run_dir, &name);
     outcome

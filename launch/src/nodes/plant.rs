@@ -126,7 +126,9 @@ fn step_of(record: &StepRecord) -> u64 {
     record.header.as_ref().map_or(0, |h| h.step)
 }
 
-struct PlantNode {
+/// The plant's side of the lock-step, whoever drives it: EnergyPlus (this node) or the site
+/// node's clock (`nodes::site`).
+pub(crate) struct PlantNode {
     bus: Bus,
     events: Receiver<Incoming>,
     run_id: String,
@@ -147,11 +149,73 @@ struct PlantNode {
     waits_us: Vec<f64>,
     stop_requested: bool,
     error: Option<anyhow::Error>,
+    /// Zones that sit the current step out (a gateway zone whose device is offline): no
+    /// sensors are published for them and their actuation is not waited for.
+    pub(crate) sitting_out: Vec<bool>,
+    /// Where the outdoor conditions of the current step came from.
+    pub(crate) outdoor_source: OutdoorSource,
 }
 
 impl PlantNode {
+    /// The plant side of `swarm`'s lock-step on `bus`, with the journal a restarted plant
+    /// re-runs (`replay`).
+    pub(crate) fn new(
+        swarm: &SwarmFile,
+        (bus, events, run_id): (Bus, Receiver<Incoming>, String),
+        presence: Presence,
+        journal: Journal<PlantJournalStep>,
+        replay: Vec<PlantJournalStep>,
+    ) -> Self {
+        let mut backlog = Backlog::new(swarm.recorder.backlog_steps as usize, swarm.durable);
+        backlog.resend_at_next_ack = !replay.is_empty();
+        PlantNode {
+            bus,
+            events,
+            run_id,
+            barrier: swarm.plant.barrier,
+            waits: swarm.timeouts.waits,
+            actuation_wait: swarm.timeouts.actuation_wait(),
+            zones: 0,
+            expected_zones: swarm.zones.count as usize,
+            ledger: PlantLedger::default(),
+            presence,
+            backlog,
+            journal,
+            replay,
+            waits_us: Vec::new(),
+            stop_requested: false,
+            error: None,
+            sitting_out: Vec::new(),
+            outdoor_source: OutdoorSource::Simulator,
+        }
+    }
+
+    /// Whether a stop was asked for (Ctrl-C), after taking what has arrived.
+    pub(crate) fn stop_requested(&mut self) -> bool {
+        self.drain();
+        self.stop_requested
+    }
+
+    /// Closes the current step's record with `energy` (the last step of a site's episode).
+    pub(crate) fn ledger_close(
+        &mut self,
+        energy: &vavswarm_plant::energyplus::StepEnergy,
+    ) -> Option<StepRecord> {
+        self.ledger.close(energy)
+    }
+
+    /// Records completed so far.
+    pub(crate) fn records(&self) -> u64 {
+        self.ledger.records()
+    }
+
+    /// The first error met, if any.
+    pub(crate) fn take_error(&mut self) -> Result<()> {
+        self.error.take().map_or(Ok(()), Err)
+    }
+
     /// Keeps the record the ledger completed, if any, and publishes it unless re-running.
-    fn record(&mut self, record: Option<StepRecord>, publish: bool) {
+    pub(crate) fn record(&mut self, record: Option<StepRecord>, publish: bool) {
         let Some(record) = record else { return };
         self.backlog.push(record.clone(), !publish);
         if publish {
@@ -232,6 +296,7 @@ impl PlantNode {
         loop {
             let waiting = (0..self.zones).any(|i| {
                 got[i].is_none()
+                    && !self.sitting_out.get(i).copied().unwrap_or(false)
                     && (self.waits == Waits::Deadline || self.presence.present(&names[i]))
             });
             let event = if self.barrier && waiting {
@@ -364,10 +429,13 @@ impl StepHandler for PlantNode {
         if self.stop_requested {
             return Decision::Stop;
         }
-        let (site, sensors) = step_messages(&self.run_id, obs);
+        let (mut site, sensors) = step_messages(&self.run_id, obs);
+        site.outdoor_source = self.outdoor_source as i32;
         let mut sent = self.bus.put(&Topic::Site, &site);
         for (i, zone) in sensors.iter().enumerate() {
-            sent = sent.and(self.bus.put(&Topic::ZoneSensors(i as u32), zone));
+            if !self.sitting_out.get(i).copied().unwrap_or(false) {
+                sent = sent.and(self.bus.put(&Topic::ZoneSensors(i as u32), zone));
+            }
         }
         if let Err(e) = sent {
             self.error = Some(e);
@@ -388,7 +456,9 @@ impl StepHandler for PlantNode {
             self.error = Some(e);
             return Decision::Stop;
         }
-        Decision::Act(self.ledger.apply(&site, obs, &got))
+        let applied = self.ledger.apply(&site, obs, &got);
+        self.ledger.mark_offline(&self.sitting_out);
+        Decision::Act(applied)
     }
 }
 
@@ -420,18 +490,9 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
         u64::from(swarm.scenario.run_period.days()) * 24 * u64::from(swarm.scenario.steps_per_hour);
     // `total_steps`: the episode's length at START, the records published at STOP (fewer
     // when the run was stopped early).
-    let episode =
-        |kind: episode_control::Kind, reason: &str, step: u64, total_steps: u64| EpisodeControl {
-            header: Some(Header {
-                run_id: run_id.clone(),
-                episode: EPISODE,
-                step,
-                sim_hours: 0.0,
-            }),
-            kind: kind as i32,
-            reason: reason.to_string(),
-            total_steps,
-        };
+    let episode = |kind, reason: &str, step, total_steps| {
+        episode_message(&run_id, kind, reason, step, total_steps)
+    };
     if resuming {
         // The others are in the middle of the episode: no new START, only a pause.
         tracing::warn!(
@@ -446,26 +507,13 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
         tracing::info!(total_steps, "episode started");
     }
 
-    let mut backlog = Backlog::new(swarm.recorder.backlog_steps as usize, swarm.durable);
-    backlog.resend_at_next_ack = resuming;
-    let node = PlantNode {
-        bus,
-        events,
-        run_id: run_id.clone(),
-        barrier: swarm.plant.barrier,
-        waits: swarm.timeouts.waits,
-        actuation_wait: swarm.timeouts.actuation_wait(),
-        zones: 0,
-        expected_zones: swarm.zones.count as usize,
-        ledger: PlantLedger::default(),
+    let node = PlantNode::new(
+        swarm,
+        (bus, events, run_id.clone()),
         presence,
-        backlog,
         journal,
         replay,
-        waits_us: Vec::new(),
-        stop_requested: false,
-        error: None,
-    };
+    );
     let started = Instant::now();
     let spec = prepared.run_spec(run_dir.join("energyplus"));
     let (summary, mut node) = energyplus::run(&engine, spec, node)?;
@@ -485,27 +533,80 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
         summary.steps,
         node.ledger.records(),
     );
-    finish(&mut node, swarm, &stop)?;
+    let ended = Ended {
+        steps: summary.steps,
+        zones: summary.zones.clone(),
+        hvac_energy_j: summary.energy.hvac_j,
+        stopped_early: summary.stopped_early,
+        resumed_at_step: resuming.then_some(node.replay.len() as u64),
+        seconds: started.elapsed().as_secs_f64(),
+    };
+    conclude(&mut node, swarm, run_dir, &stop, ended)
+}
+
+/// The plant's episode START or STOP: `total_steps` is the episode's length at START, the
+/// records published at STOP (fewer when the run was stopped early).
+pub(crate) fn episode_message(
+    run_id: &str,
+    kind: episode_control::Kind,
+    reason: &str,
+    step: u64,
+    total_steps: u64,
+) -> EpisodeControl {
+    EpisodeControl {
+        header: Some(Header {
+            run_id: run_id.to_string(),
+            episode: EPISODE,
+            step,
+            sim_hours: 0.0,
+        }),
+        kind: kind as i32,
+        reason: reason.to_string(),
+        total_steps,
+    }
+}
+
+/// How an episode ended, as its driver knows it.
+pub(crate) struct Ended {
+    pub steps: u64,
+    pub zones: Vec<ZoneInfo>,
+    /// The driver's own total of the HVAC electricity (EnergyPlus's, the meter's), J.
+    pub hvac_energy_j: f64,
+    pub stopped_early: bool,
+    pub resumed_at_step: Option<u64>,
+    pub seconds: f64,
+}
+
+/// Announces the episode's end (`stop`), waits for the recorder to hold every record, and
+/// writes `plant.json`.
+pub(crate) fn conclude(
+    node: &mut PlantNode,
+    swarm: &SwarmFile,
+    run_dir: &Path,
+    stop: &EpisodeControl,
+    ended: Ended,
+) -> Result<()> {
+    finish(node, swarm, stop)?;
     let mut waits = std::mem::take(&mut node.waits_us);
     waits.sort_by(f64::total_cmp);
     let report = PlantReport {
-        steps: summary.steps,
+        steps: ended.steps,
         records: node.ledger.records(),
-        zones: summary.zones.clone(),
-        hvac_energy_j: summary.energy.hvac_j,
+        zones: ended.zones,
+        hvac_energy_j: ended.hvac_energy_j,
         records_energy_j: node.ledger.recorded_energy_j(),
         missed_zone_steps: node.ledger.missed(),
         fallback_zone_steps: node.ledger.fallback(),
-        stopped_early: summary.stopped_early,
-        resumed_at_step: resuming.then_some(node.replay.len() as u64),
+        stopped_early: ended.stopped_early,
+        resumed_at_step: ended.resumed_at_step,
         lost_records: node.backlog.lost.clone(),
         recorder_holds: node.backlog.acked,
         barrier_wait_p50_us: crate::output::percentile(&waits, 0.5).unwrap_or(0.0),
         barrier_wait_p99_us: crate::output::percentile(&waits, 0.99).unwrap_or(0.0),
-        seconds: started.elapsed().as_secs_f64(),
+        seconds: ended.seconds,
     };
     crate::output::write_json(&run_dir.join("plant.json"), &report)?;
-    tracing::info!(steps = summary.steps, reason, "episode ended");
+    tracing::info!(steps = ended.steps, reason = stop.reason, "episode ended");
     // Give the last messages time to leave before the session closes.
     std::thread::sleep(Duration::from_millis(200));
     Ok(())

@@ -297,7 +297,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
     let mut stop: Option<(Instant, u64)> = None; // (when STOP came, steps it announced)
     let mut last_heard = Instant::now();
     let patience = swarm.timeouts.startup();
-    let plant = Role::Plant.name();
+    let plant = swarm.stepper().name();
     loop {
         if let Some((since, total)) = stop {
             // Every record is in, or nobody is left to send the rest.

@@ -18,6 +18,7 @@ use vavswarm_proto::v1::{ZoneCommand, ZoneJournalEntry, ZoneSensors, ZoneState};
 use crate::bus::{Bus, Incoming};
 use crate::controllers::ControllerSpec;
 use crate::journal::Journal;
+use crate::nodes::field::FieldZone;
 use crate::nodes::{Presence, PresenceChange, Role};
 use crate::swarm::{SwarmFile, Waits};
 
@@ -62,11 +63,16 @@ impl JournaledAgent {
         Ok(self.agent.on_command(command))
     }
 
-    /// Publishes the agent's actuation for its current step.
-    fn act(&mut self, bus: &Bus) -> Result<()> {
+    /// Publishes the agent's actuation for its current step, and writes it to the zone's
+    /// field device if it has one.
+    fn act(&mut self, bus: &Bus, field: &mut Option<FieldZone>) -> Result<()> {
         self.note(Entry::Acted(true))?;
         let actuation = self.agent.actuation();
-        bus.put(&Topic::ZoneActuation(actuation.zone), &actuation)
+        bus.put(&Topic::ZoneActuation(actuation.zone), &actuation)?;
+        if let Some(field) = field {
+            field.apply(&actuation);
+        }
+        Ok(())
     }
 
     /// Counts an undecodable message (a counter only; not journaled).
@@ -107,12 +113,13 @@ impl JournaledAgent {
 fn answer(
     agent: &mut JournaledAgent,
     bus: &Bus,
+    field: &mut Option<FieldZone>,
     wait: Option<Duration>,
 ) -> Result<Option<Instant>> {
     match wait {
         Some(wait) if !agent.command_ready() => Ok(Some(Instant::now() + wait)),
         _ => {
-            agent.act(bus)?;
+            agent.act(bus, field)?;
             Ok(None)
         }
     }
@@ -154,6 +161,13 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, zone: u32, link: &super::Link) -> 
             "restarted: the agent was given its journal again"
         );
     }
+    // A gateway zone: its field device, polled on a timer of its own.
+    let mut field = if swarm.has_site() {
+        Some(FieldZone::of(swarm, &run_id, zone)?)
+    } else {
+        None
+    };
+    let node_dir = run_dir.join(Role::Zone(zone).name());
     let controller_expected = swarm.controller.spec != ControllerSpec::None;
     let controller = Role::Controller.name();
     let mut presence = Presence::default();
@@ -169,14 +183,22 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, zone: u32, link: &super::Link) -> 
     let mut deadline: Option<Instant> = None;
     let mut last_heard = Instant::now();
     loop {
+        if let Some(f) = field.as_mut()
+            && f.until_due().is_zero()
+        {
+            f.poll(&bus)?;
+        }
         let wait = deadline
             .map(|d| d.saturating_duration_since(Instant::now()))
             .unwrap_or(IDLE_EXIT);
-        let event = match super::next_event(&events, wait) {
+        let poll_in = field.as_ref().map_or(IDLE_EXIT, FieldZone::until_due);
+        let event = match super::next_event(&events, wait.min(poll_in)) {
             Ok(event) => {
                 last_heard = Instant::now();
                 event
             }
+            // Only the device's poll is due.
+            Err(RecvTimeoutError::Timeout) if poll_in < wait => continue,
             Err(RecvTimeoutError::Timeout) if deadline.is_some() => {
                 // No command in time: hold the last one, or fall back to the schedule.
                 if swarm.timeouts.waits == Waits::Presence {
@@ -185,12 +207,15 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, zone: u32, link: &super::Link) -> 
                         "the controller is alive but sent no command within timeouts.stall_s"
                     );
                 }
-                agent.act(&bus)?;
+                agent.act(&bus, &mut field)?;
                 deadline = None;
                 continue;
             }
             Err(_) if last_heard.elapsed() >= IDLE_EXIT => {
                 tracing::warn!("nothing heard for {} s; exiting", IDLE_EXIT.as_secs());
+                if let Some(f) = field.as_mut() {
+                    f.stop(&node_dir)?;
+                }
                 return Ok(());
             }
             Err(_) => continue,
@@ -209,10 +234,11 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, zone: u32, link: &super::Link) -> 
                         bus.put(&Topic::ZoneState(zone), state)?;
                     }
                     if !agent.awaiting_actuation() {
-                        agent.act(&bus)?;
+                        agent.act(&bus, &mut field)?;
                     } else if deadline.is_none() {
                         // Restarted before it acted on this step: as if the sensors were new.
-                        deadline = answer(&mut agent, &bus, waits_for_command(&presence))?;
+                        deadline =
+                            answer(&mut agent, &bus, &mut field, waits_for_command(&presence))?;
                     }
                     continue;
                 }
@@ -222,18 +248,18 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, zone: u32, link: &super::Link) -> 
                 }
                 if deadline.is_some() {
                     // A new step before the old one was answered: answer it first.
-                    agent.act(&bus)?;
+                    agent.act(&bus, &mut field)?;
                 }
                 if let Some(state) = agent.on_sensors(&sensors)? {
                     bus.put(&Topic::ZoneState(zone), &state)?;
                     last_state = Some(state);
-                    deadline = answer(&mut agent, &bus, waits_for_command(&presence))?;
+                    deadline = answer(&mut agent, &bus, &mut field, waits_for_command(&presence))?;
                 }
             }
             Incoming::Command(key_zone, command) if key_zone == zone => {
                 let accepted = agent.on_command(&command)?;
                 if accepted && deadline.is_some() {
-                    agent.act(&bus)?;
+                    agent.act(&bus, &mut field)?;
                     deadline = None;
                 }
             }
@@ -248,6 +274,9 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, zone: u32, link: &super::Link) -> 
                 }
                 Kind::Stop => {
                     tracing::info!(counters = ?agent.counters(), "episode over");
+                    if let Some(f) = field.as_mut() {
+                        f.stop(&node_dir)?;
+                    }
                     return Ok(());
                 }
                 // A stop request is the plant's to act on; its STOP follows.
@@ -256,7 +285,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, zone: u32, link: &super::Link) -> 
             other => match presence.update(&other) {
                 // Nobody left to command this step: act now (held command or schedule).
                 Some(PresenceChange::Gone(node)) if node == controller && deadline.is_some() => {
-                    agent.act(&bus)?;
+                    agent.act(&bus, &mut field)?;
                     deadline = None;
                 }
                 // A controller that started again needs this step's state.

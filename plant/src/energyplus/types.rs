@@ -41,10 +41,18 @@ impl RunSpec {
 pub struct ZoneInfo {
     /// The zone's name in the model.
     pub name: String,
-    /// Floor area, m² (EnergyPlus's own figure).
+    /// Floor area, m² (EnergyPlus's own figure; NaN, written null, where no model says: a
+    /// real zone).
+    #[serde(deserialize_with = "nan_if_null")]
     pub floor_area_m2: f64,
-    /// Air volume, m³.
+    /// Air volume, m³ (NaN, written null, where unknown).
+    #[serde(deserialize_with = "nan_if_null")]
     pub volume_m3: f64,
+}
+
+/// A number written as null (serde_json's NaN) read back as NaN.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(<Option<f64> as Deserialize>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// The simulation calendar, from EnergyPlus itself (never from an assumed year).

@@ -1,0 +1,507 @@
+//! Zones on field devices: the swarm through BACnet/IP and Modbus TCP gateways, a site node
+//! following the emulator's clock, against `vavswarm emulate` (EnergyPlus behind emulated
+//! devices) on loopback sockets. The runs are paced in accelerated real time, so they run one
+//! at a time (a shared lock), not beside each other on two cores.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use vavswarm::emulate::{Emulator, EmulatorOptions};
+use vavswarm::swarm::SwarmFile;
+use vavswarm_gateway::device::{AnyDevice, FieldDevice};
+use vavswarm_gateway::emulator::PointFault;
+use vavswarm_gateway::points::{DeviceKind, PointMap, Protocol, Role};
+use vavswarm_tests::vavswarm;
+
+/// One paced run at a time.
+static PACED: Mutex<()> = Mutex::new(());
+
+const STEPS: u64 = 288;
+
+fn points(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../launch/swarms/points")
+        .join(name)
+}
+
+/// Free loopback ports: UDP (BACnet) or TCP (Modbus).
+fn free_ports(count: usize, udp: bool) -> Vec<u16> {
+    let mut held = Vec::new();
+    let mut ports = Vec::new();
+    for _ in 0..count {
+        if udp {
+            let s = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+            ports.push(s.local_addr().unwrap().port());
+            held.push(Box::new(s) as Box<dyn std::any::Any>);
+        } else {
+            let s = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+            ports.push(s.local_addr().unwrap().port());
+            held.push(Box::new(s) as Box<dyn std::any::Any>);
+        }
+    }
+    ports
+}
+
+/// A one-day swarm file of six gateway zones (`protocol`) and a BACnet site device with the
+/// clock, on free loopback ports; `extra` is appended (more sections).
+fn hil_file(dir: &Path, name: &str, protocol: &str, controller: &str, extra: &str) -> PathBuf {
+    let udp = protocol == "bacnet";
+    let zone_ports = free_ports(6, udp);
+    let site_port = free_ports(1, true)[0];
+    let registry = points(&format!("emulated-zone-{protocol}.csv"));
+    let mut text = format!(
+        "name = \"{name}\"\n\
+         [scenario]\nplan = \"plan-a\"\nvariant = \"open\"\nlocation = \"greenville\"\n\
+         run_period = {{ begin = \"01-04\", end = \"01-04\" }}\n\
+         [timeouts]\nwaits = \"deadline\"\nactuation_ms = 120\ncommand_ms = 60\nstartup_s = 60\n\
+         [controller]\n{controller}\n\
+         [site]\nclock = \"device\"\n\
+         [site.device]\nprotocol = \"bacnet\"\naddress = \"127.0.0.1:{site_port}\"\nregistry = \"{}\"\n\
+         [zones]\ncount = 6\nsource = \"gateway\"\n\
+         [zones.gateway]\npoll_interval_ms = 25\nbackoff_initial_ms = 100\nbackoff_max_ms = 400\n",
+        points("emulated-site-bacnet.csv").display()
+    );
+    for port in zone_ports {
+        text.push_str(&format!(
+            "[[zones.devices]]\nprotocol = \"{protocol}\"\naddress = \"127.0.0.1:{port}\"\ntimeout_ms = 300\nregistry = \"{}\"\n",
+            registry.display()
+        ));
+    }
+    text.push_str(extra);
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// `vavswarm emulate FILE` at `speed`, once it serves its devices.
+fn emulate(swarm: &Path, out: &Path, speed: f64) -> Child {
+    let mut child = vavswarm()
+        .args([
+            "emulate",
+            "--linger-s",
+            "60",
+            "--speed",
+            &speed.to_string(),
+            "--out",
+        ])
+        .arg(out)
+        .arg(swarm)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = child.stderr.take().unwrap();
+    let mut lines = BufReader::new(stderr).lines();
+    loop {
+        match lines.next() {
+            Some(Ok(line)) if line.contains("vavswarm emulate: serving") => break,
+            Some(Ok(_)) => {}
+            _ => panic!("the emulator ended before serving: {:?}", child.wait()),
+        }
+    }
+    // Keep draining its output so it never blocks on a full pipe.
+    std::thread::spawn(move || for _ in lines {});
+    child
+}
+
+/// `vavswarm launch FILE`, to the end; its JSON report.
+fn launch(swarm: &Path, out: &Path) -> serde_json::Value {
+    let output = vavswarm()
+        .args(["launch", "--quiet", "--json", "--out"])
+        .arg(out)
+        .arg(swarm)
+        .output()
+        .unwrap();
+    serde_json::from_slice(&output.stdout).unwrap_or_else(|e| {
+        panic!(
+            "no JSON report ({e}): {}\n{}",
+            String::from_utf8_lossy(&output.stderr),
+            vavswarm_tests::log_tails(out)
+        )
+    })
+}
+
+fn energy_mj(report: &serde_json::Value) -> f64 {
+    report["summary"]["kpis"]["episodes"][0]["energy"]["hvac_mj"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("no energy in {report}"))
+}
+
+/// steps.csv as rows of named columns.
+fn steps(run: &Path) -> Vec<std::collections::HashMap<String, String>> {
+    let mut reader = csv::Reader::from_path(run.join("steps.csv")).unwrap();
+    reader.deserialize().map(Result::unwrap).collect()
+}
+
+fn read_json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+/// The same day, plant alone under our schedule through the actuators (what the simulated
+/// swarm uses to the bit, tests/swarm.rs), MJ.
+fn simulated_mj() -> f64 {
+    let dir = tempfile::tempdir().unwrap();
+    let output = vavswarm()
+        .args([
+            "simulate",
+            "--control",
+            "schedule",
+            "--begin",
+            "01-04",
+            "--end",
+            "01-04",
+            "--json",
+            "--out",
+        ])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    report["energy_mj"]["hvac"].as_f64().unwrap()
+}
+
+/// Every command slot of the zone devices' set points, read back over BACnet.
+fn held_slots(swarm: &SwarmFile) -> Vec<String> {
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    let map = PointMap::from_registry_file(
+        DeviceKind::Zone,
+        Protocol::Bacnet,
+        &points("emulated-zone-bacnet.csv"),
+    )
+    .unwrap();
+    let mut held = Vec::new();
+    for (i, device) in swarm.zones.devices.iter().enumerate() {
+        let mut client: AnyDevice = device.config().device();
+        for role in [Role::HeatingSetpoint, Role::CoolingSetpoint] {
+            let point = map.get(role).unwrap();
+            let array = rt
+                .block_on(client.priority_array(point))
+                .unwrap_or_else(|e| panic!("zone {i}: cannot read the priority array: {e}"))
+                .expect("a BACnet priority array");
+            for (slot, value) in array.iter().enumerate() {
+                if !matches!(
+                    value,
+                    vavswarm_gateway::codec::RawValue::Bacnet(
+                        vavswarm_gateway::codec::BacnetValue::Null
+                    )
+                ) {
+                    held.push(format!("zone {i} {role} slot {}: {value:?}", slot + 1));
+                }
+            }
+        }
+    }
+    held
+}
+
+#[test]
+fn a_day_through_bacnet_gateways_uses_the_energy_of_the_simulated_swarm() {
+    let _one = PACED.lock().unwrap_or_else(|p| p.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let swarm = hil_file(
+        dir.path(),
+        "hil-bacnet",
+        "bacnet",
+        "kind = \"schedule\"",
+        "",
+    );
+    let mut emulator = emulate(&swarm, &dir.path().join("emulator"), 1200.0);
+    let run = dir.path().join("run");
+    let report = launch(&swarm, &run);
+    assert_eq!(
+        report["completed"],
+        true,
+        "{report}\n{}",
+        vavswarm_tests::log_tails(&run)
+    );
+    let rows = steps(&run);
+    assert_eq!(
+        rows.len() as u64,
+        STEPS,
+        "a record of every step of the day"
+    );
+    let offline: usize = rows
+        .iter()
+        .map(|r| {
+            (0..6)
+                .filter(|i| r[&format!("zone{i}_offline")] == "1")
+                .count()
+        })
+        .sum();
+    assert_eq!(offline, 0, "no device was away");
+    // The emulator's day is over: its own figure, and the plant alone's, against the records.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while !dir.path().join("emulator/emulator.json").exists() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let emulated = read_json(&dir.path().join("emulator/emulator.json"));
+    let emulated_mj = emulated["hvac_energy_j"].as_f64().unwrap() / 1e6;
+    let recorded_mj = energy_mj(&report);
+    assert!(
+        (recorded_mj - emulated_mj).abs() <= 1e-9 * emulated_mj,
+        "the meter's steps sum to {recorded_mj} MJ, the emulator used {emulated_mj} MJ"
+    );
+    let simulated = simulated_mj();
+    eprintln!(
+        "through the gateways {recorded_mj} MJ, the simulated swarm {simulated} MJ ({:+.4} %)",
+        100.0 * (recorded_mj - simulated) / simulated
+    );
+    assert!(
+        (recorded_mj - simulated).abs() <= 0.005 * simulated,
+        "through the gateways {recorded_mj} MJ, the simulated swarm {simulated} MJ"
+    );
+    let site = read_json(&run.join("site.json"));
+    assert_eq!(site["outdoor_from_device"], STEPS, "{site}");
+    assert_eq!(site["skipped_steps"], 0, "{site}");
+    // The swarm stopped: every slot it wrote is given back.
+    let loaded = SwarmFile::load(&swarm).unwrap();
+    let held = held_slots(&loaded);
+    assert!(held.is_empty(), "still held after the run: {held:?}");
+    for i in 0..6 {
+        let gw = read_json(&run.join(format!("zone-{i}/gateway.json")));
+        let c = &gw["counters"];
+        assert!(c["writes"].as_u64().unwrap() >= 2, "zone {i}: {gw}");
+        assert_eq!(c["verify_failures"], 0, "zone {i}: {gw}");
+        assert!(c["heartbeats"].as_u64().unwrap() > STEPS, "zone {i}: {gw}");
+        assert!(c["relinquishes"].as_u64().unwrap() >= 2, "zone {i}: {gw}");
+    }
+    emulator.kill().unwrap();
+    emulator.wait().unwrap();
+}
+
+#[test]
+fn a_frozen_dqn_runs_a_day_through_modbus_gateways_and_every_step_is_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    // A checkpoint: one simulated day of learning, in process.
+    let train = dir.path().join("train.toml");
+    std::fs::write(
+        &train,
+        "name = \"dqn-day\"\n[scenario]\nplan = \"plan-a\"\nvariant = \"open\"\nlocation = \"greenville\"\n\
+         run_period = { begin = \"01-04\", end = \"01-04\" }\n[controller]\nkind = \"dqn\"\n",
+    )
+    .unwrap();
+    let trained = dir.path().join("trained");
+    let output = vavswarm()
+        .args(["launch", "--in-process", "--quiet", "--json", "--out"])
+        .arg(&trained)
+        .arg(&train)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let checkpoint = trained.join("checkpoint");
+
+    let _one = PACED.lock().unwrap_or_else(|p| p.into_inner());
+    let controller = format!(
+        "kind = \"dqn\"\ntraining = false\ncheckpoint = \"{}\"",
+        checkpoint.display()
+    );
+    let swarm = hil_file(dir.path(), "hil-dqn", "modbus", &controller, "");
+    let mut emulator = emulate(&swarm, &dir.path().join("emulator"), 1200.0);
+    let run = dir.path().join("run");
+    let report = launch(&swarm, &run);
+    assert_eq!(
+        report["completed"],
+        true,
+        "{report}\n{}",
+        vavswarm_tests::log_tails(&run)
+    );
+    let rows = steps(&run);
+    assert_eq!(rows.len() as u64, STEPS, "a record of every step");
+    for (k, row) in rows.iter().enumerate() {
+        assert_eq!(
+            row["step"],
+            k.to_string(),
+            "the steps in order, none missing"
+        );
+    }
+    let commanded: usize = rows
+        .iter()
+        .map(|r| {
+            (0..6)
+                .filter(|i| r[&format!("zone{i}_mode")] == "1")
+                .count()
+        })
+        .sum();
+    assert!(
+        commanded as u64 > 6 * STEPS * 9 / 10,
+        "the DQN commanded {commanded} of {} zone-steps",
+        6 * STEPS
+    );
+    let controller = read_json(&run.join("controller.json"));
+    assert_eq!(controller["kind"], "dqn", "{controller}");
+    assert!(controller["started_from"].is_string(), "{controller}");
+    emulator.kill().unwrap();
+    emulator.wait().unwrap();
+}
+
+#[test]
+fn a_device_killed_mid_run_goes_offline_and_rejoins_and_garbage_never_reaches_the_records() {
+    let _one = PACED.lock().unwrap_or_else(|p| p.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    // A schedule whose setback lies outside the safe band: the zone agents clamp it, and no
+    // device is ever written a value outside 60-90 F.
+    let controller = "kind = \"schedule\"\nsetback = { heating_f = 50.0, cooling_f = 95.0 }";
+    let swarm_path = hil_file(dir.path(), "hil-faults", "bacnet", controller, "");
+    let swarm = SwarmFile::load(&swarm_path).unwrap();
+    let mut emulator = Emulator::start(
+        &swarm,
+        EmulatorOptions {
+            speed: 3000.0,
+            wait_for_clients: Some(Duration::from_secs(120)),
+            out_dir: dir.path().join("emulator"),
+        },
+    )
+    .unwrap();
+    let run = dir.path().join("run");
+    let launcher = {
+        let swarm_path = swarm_path.clone();
+        let run = run.clone();
+        std::thread::spawn(move || launch(&swarm_path, &run))
+    };
+    let site = emulator.site().unwrap().clone();
+    let hours = |site: &vavswarm_gateway::emulator::EmulatedSite| {
+        site.device().reading(Role::Clock).unwrap_or(0.0)
+    };
+    let start_h = 3.0 * 24.0; // 4 January 00:00
+    let wait_for_step = |step: f64| {
+        let deadline = Instant::now() + Duration::from_secs(120);
+        while hours(&site) < start_h + step / 12.0 {
+            assert!(
+                Instant::now() < deadline,
+                "the emulator did not reach step {step}"
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    };
+    // Steps 24-29 (02:00-02:30, setback): zone 0's slot holds the clamped 60 F, not 50 F.
+    wait_for_step(24.0);
+    let heat = emulator
+        .zone(0)
+        .unwrap()
+        .commandable(Role::HeatingSetpoint)
+        .unwrap();
+    let written = heat.slots[7].expect("zone 0's heating set point written at priority 8");
+    assert!(
+        (written - (60.0 - 32.0) / 1.8).abs() < 1e-3,
+        "zone 0 holds {written} C at 02:00, not the safe band's 60 F"
+    );
+    // Zone 3 garbage for an hour (steps 36-47): a reading of 1e9 C, then no value.
+    wait_for_step(36.0);
+    emulator
+        .zone(3)
+        .unwrap()
+        .inject(Role::ZoneTemperature, PointFault::Value(1e9));
+    wait_for_step(42.0);
+    emulator
+        .zone(3)
+        .unwrap()
+        .inject(Role::ZoneTemperature, PointFault::NoValue);
+    wait_for_step(48.0);
+    emulator.zone(3).unwrap().device().clear_all();
+    // Zone 2's device disappears for two hours (steps 60-84), then comes back.
+    wait_for_step(60.0);
+    emulator.stop_zone(2);
+    wait_for_step(84.0);
+    emulator.start_zone(2).unwrap();
+
+    let report = launcher.join().unwrap();
+    emulator.wait().unwrap();
+    assert_eq!(
+        report["completed"],
+        true,
+        "{report}\n{}",
+        vavswarm_tests::log_tails(&run)
+    );
+    let rows = steps(&run);
+    assert_eq!(rows.len() as u64, STEPS);
+    let offline = |zone: usize| -> Vec<usize> {
+        rows.iter()
+            .enumerate()
+            .filter(|(_, r)| r[&format!("zone{zone}_offline")] == "1")
+            .map(|(k, _)| k)
+            .collect()
+    };
+    let away = offline(2);
+    assert!(
+        away.len() >= 20 && away.iter().all(|k| (60..=95).contains(k)),
+        "zone 2 offline at steps {away:?}"
+    );
+    assert!(
+        rows[100..].iter().all(|r| r["zone2_offline"] == "0"),
+        "zone 2 rejoined"
+    );
+    for k in &away {
+        assert_eq!(
+            rows[*k]["zone2_missed"], "1",
+            "an offline zone sits the step out"
+        );
+    }
+    let garbage = offline(3);
+    assert!(
+        !garbage.is_empty() && garbage.iter().all(|k| (36..=50).contains(k)),
+        "zone 3 offline at steps {garbage:?}"
+    );
+    for row in &rows {
+        for zone in 0..6 {
+            let t: f64 = row[&format!("zone{zone}_t_c")].parse().unwrap();
+            assert!(
+                t.is_nan() || (5.0..40.0).contains(&t),
+                "a zone temperature of {t} C recorded"
+            );
+            let heat: f64 = row[&format!("zone{zone}_heat_sp_c")].parse().unwrap();
+            assert!(heat >= 15.5, "a heating set point of {heat} C applied");
+        }
+    }
+    let gw3 = read_json(&run.join("zone-3/gateway.json"));
+    let rejected: u64 = gw3["counters"]["rejected"]
+        .as_object()
+        .unwrap()
+        .values()
+        .filter_map(serde_json::Value::as_u64)
+        .sum();
+    assert!(
+        rejected > 0,
+        "zone 3's garbage was rejected and counted: {gw3}"
+    );
+    let gw2 = read_json(&run.join("zone-2/gateway.json"));
+    assert!(
+        gw2["counters"]["went_offline"].as_u64().unwrap() >= 1,
+        "{gw2}"
+    );
+    assert!(
+        gw2["counters"]["came_online"].as_u64().unwrap() >= 2,
+        "{gw2}"
+    );
+    // When the swarm stopped it gave back every slot it wrote.
+    for zone in 0..6 {
+        for role in [Role::HeatingSetpoint, Role::CoolingSetpoint] {
+            let slots = emulator
+                .zone(zone)
+                .unwrap()
+                .commandable(role)
+                .unwrap()
+                .slots;
+            assert!(
+                slots.iter().all(Option::is_none),
+                "zone {zone} {role}: {slots:?}"
+            );
+        }
+    }
+    emulator.shutdown();
+}
