@@ -9,6 +9,8 @@
 //! - `controller`: the controller API, the schedule controller, the step collector.
 //! - `kpi`: figures computed from zone temperatures and energy, step by step.
 //! - `recorder`: the KPIs of a run from the step records that crossed the bus.
+//! - `shadow`: shadow controllers' commands beside the commanding controller's, and how often
+//!   they agree.
 //! - `reward`: the paper's reward, R = −(L_T + L_H + L_E + L_S), for the learners, the MPC
 //!   and every step record.
 //! - `state`: the paper's normalised state.
@@ -41,6 +43,7 @@ mod pid;
 mod recorder;
 mod reward;
 mod schedule;
+mod shadow;
 mod state;
 mod zone;
 
@@ -69,4 +72,5 @@ pub use pid::{PidConfig, PidController, PidStats};
 pub use recorder::{KpiConfig, KpiSummary, Kpis, saving_pct};
 pub use reward::{ComfortLoss, RecordReward, RewardConfig, RewardTerms};
 pub use schedule::{BandF, BuildingSchedule};
+pub use shadow::{AGREE_C, ShadowAgreement, ShadowLog, ShadowRow, agrees};
 pub use zone::{ZoneAgent, ZoneAgentConfig, ZoneCounters};

@@ -7,6 +7,7 @@
 //! | `vavswarm/<run>/zone/<i>/sensors` | `ZoneSensors` | plant or gateway -> zone agent i |
 //! | `vavswarm/<run>/zone/<i>/state` | `ZoneState` | zone agent i -> controllers, recorder |
 //! | `vavswarm/<run>/zone/<i>/command` | `ZoneCommand` | controller -> zone agent i |
+//! | `vavswarm/<run>/zone/<i>/shadow/<name>` | `ZoneCommand` | shadow controller `<name>` -> recorder (no zone applies it) |
 //! | `vavswarm/<run>/zone/<i>/actuation` | `ZoneActuation` | zone agent i -> plant or gateway |
 //! | `vavswarm/<run>/episode` | `EpisodeControl` | launcher, plant -> all |
 //! | `vavswarm/<run>/record` | `StepRecord` | plant -> recorder |
@@ -43,6 +44,8 @@ pub enum Topic {
     ZoneState(u32),
     ZoneCommand(u32),
     ZoneActuation(u32),
+    /// What shadow controller `.1` would command zone `.0` (never applied).
+    ZoneShadow(u32, String),
     Episode,
     Record,
     RecordAck,
@@ -75,6 +78,7 @@ impl Keys {
             Topic::ZoneState(i) => format!("{p}/zone/{i}/state"),
             Topic::ZoneCommand(i) => format!("{p}/zone/{i}/command"),
             Topic::ZoneActuation(i) => format!("{p}/zone/{i}/actuation"),
+            Topic::ZoneShadow(i, name) => format!("{p}/zone/{i}/shadow/{name}"),
             Topic::Episode => format!("{p}/episode"),
             Topic::Record => format!("{p}/record"),
             Topic::RecordAck => format!("{p}/record/ack"),
@@ -86,6 +90,11 @@ impl Keys {
     /// Every zone's key of one kind: `kind` is "sensors", "state", "command" or "actuation".
     pub fn all_zones(&self, kind: &str) -> String {
         format!("{}/zone/*/{kind}", self.prefix)
+    }
+
+    /// Every shadow controller's commands to every zone.
+    pub fn all_shadows(&self) -> String {
+        format!("{}/zone/*/shadow/*", self.prefix)
     }
 
     /// Every node's liveliness token.
@@ -124,6 +133,9 @@ impl Keys {
                     _ => None,
                 }
             }
+            ["zone", i, "shadow", name] if valid_chunk(name) => {
+                Some(Topic::ZoneShadow(i.parse().ok()?, name.to_string()))
+            }
             _ => None,
         }
     }
@@ -142,6 +154,7 @@ mod tests {
             Topic::ZoneState(5),
             Topic::ZoneCommand(12),
             Topic::ZoneActuation(3),
+            Topic::ZoneShadow(2, "pid".into()),
             Topic::Episode,
             Topic::Record,
             Topic::RecordAck,
@@ -157,6 +170,11 @@ mod tests {
             "vavswarm/baseline-1/zone/4/state"
         );
         assert_eq!(keys.all_zones("state"), "vavswarm/baseline-1/zone/*/state");
+        assert_eq!(
+            keys.key(&Topic::ZoneShadow(1, "mpc".into())),
+            "vavswarm/baseline-1/zone/1/shadow/mpc"
+        );
+        assert_eq!(keys.all_shadows(), "vavswarm/baseline-1/zone/*/shadow/*");
     }
 
     #[test]
@@ -167,6 +185,9 @@ mod tests {
         assert_eq!(keys.parse("vavswarm/a/zone/x/state"), None);
         assert_eq!(keys.parse("vavswarm/a/zone/1/temperature"), None);
         assert_eq!(keys.parse("vavswarm/a/zone/1/state/extra"), None);
+        assert_eq!(keys.parse("vavswarm/a/zone/1/shadow/a*b"), None);
+        assert_eq!(keys.parse("vavswarm/a/zone/x/shadow/pid"), None);
+        assert_eq!(keys.parse("vavswarm/a/zone/1/shadow/pid/extra"), None);
     }
 
     #[test]
