@@ -145,6 +145,16 @@ impl ControllerSpec {
         }
     }
 
+    /// Makes it a controller that never learns, as a shadow must be (its commands are not
+    /// applied, so it would learn from another controller's doing): learners frozen, and an
+    /// MPC that keeps the model it was given (no re-identification).
+    pub fn freeze(&mut self) {
+        self.set_training(false);
+        if let ControllerSpec::Mpc(c) = self {
+            c.refit_every_days = 0.0;
+        }
+    }
+
     /// Sets the seed of every random choice of the controller.
     pub fn set_seed(&mut self, seed: u64) {
         match self {

@@ -235,6 +235,11 @@ pub fn run_controller(
     show_progress: bool,
     interrupted: Arc<AtomicBool>,
 ) -> Result<Outcome> {
+    if !swarm.shadow.is_empty() {
+        anyhow::bail!(
+            "[[shadow]] controllers run on the bus only (a node of their own beside the swarm): run without --in-process, or leave the [[shadow]] entries out"
+        );
+    }
     let run_id = swarm.run_id.clone().unwrap_or_else(|| swarm.name.clone());
     let engine = Engine::find_or_provision()?;
     let prepared = swarm.scenario.prepare(&engine)?;
@@ -268,7 +273,7 @@ pub fn run_controller(
         return Err(e);
     }
     let steps = node.ledger.records();
-    node.sink.finish(run_dir, 0, steps, &[], 0)?;
+    node.sink.finish(run_dir, 0, steps, &[], 0, None)?;
     let controller = match node.controller.take() {
         Some(thread) => {
             drop(thread.asks);

@@ -325,6 +325,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         let restart = match role {
             Role::Recorder => swarm.recorder.restart,
             Role::Controller => swarm.controller.restart,
+            Role::Shadows => Restart::default(),
             Role::Zone(_) => swarm.zones.restart,
             Role::Plant => Restart::Never,
         };

@@ -45,6 +45,11 @@ pub struct SwarmFile {
     /// controller table); empty: the five kinds with their defaults.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub compare: Vec<NamedController>,
+    /// Controllers run beside the commanding one, frozen, by one `shadows` node: each is given
+    /// the same states and publishes what it would command on keys of its own, which no zone
+    /// applies; the recorder writes them to `shadows.csv` (`[[shadow]]`, docs/swarm.md).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub shadow: Vec<ShadowController>,
 }
 
 fn default_name() -> String {
@@ -359,14 +364,52 @@ pub struct NamedController {
 
 impl TryFrom<toml::Table> for NamedController {
     type Error = String;
-    fn try_from(mut table: toml::Table) -> Result<Self, String> {
+    fn try_from(table: toml::Table) -> Result<Self, String> {
+        NamedController::from_table(table, "compare")
+    }
+}
+
+impl NamedController {
+    /// Reads an entry of the array of tables `section` (`compare`, `shadow`).
+    fn from_table(mut table: toml::Table, section: &str) -> Result<Self, String> {
         let name = match table.remove("name") {
             Some(toml::Value::String(name)) => name,
-            Some(other) => return Err(format!("compare: name {other} is not a string")),
-            None => return Err("compare: every [[compare]] entry needs a name".into()),
+            Some(other) => return Err(format!("{section}: name {other} is not a string")),
+            None => return Err(format!("{section}: every [[{section}]] entry needs a name")),
         };
-        let spec = spec_from_table(table, &format!("compare {name:?}"))?;
+        let spec = spec_from_table(table, &format!("{section} {name:?}"))?;
         Ok(NamedController { name, spec })
+    }
+}
+
+/// A shadow controller, as `[[shadow]]` lists them: a named controller table (as
+/// `[[compare]]`'s, its name the one of the keys it publishes on and of `shadows.csv`) and
+/// the checkpoint it starts from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "toml::Table")]
+pub struct ShadowController {
+    /// A checkpoint folder it starts from (needed by an MPC, which cannot identify a model
+    /// from commands it does not apply).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checkpoint: Option<PathBuf>,
+    #[serde(flatten)]
+    pub controller: NamedController,
+}
+
+impl TryFrom<toml::Table> for ShadowController {
+    type Error = String;
+    fn try_from(mut table: toml::Table) -> Result<Self, String> {
+        let checkpoint = match table.remove("checkpoint") {
+            Some(v) => Some(
+                PathBuf::deserialize(v)
+                    .map_err(|e| format!("shadow.checkpoint: {}", e.message()))?,
+            ),
+            None => None,
+        };
+        Ok(ShadowController {
+            checkpoint,
+            controller: NamedController::from_table(table, "shadow")?,
+        })
     }
 }
 
@@ -394,6 +437,25 @@ impl Default for RecorderSection {
             backlog_steps: default_backlog(),
         }
     }
+}
+
+/// That a controller's checkpoint folder, if `at` names one, holds a checkpoint of its kind.
+fn check_checkpoint(at: &str, spec: &ControllerSpec, dir: Option<&Path>) -> Result<()> {
+    let Some(dir) = dir else { return Ok(()) };
+    let Some(file) = spec.checkpoint_file() else {
+        bail!(
+            "{at}.checkpoint is set but a {:?} controller has no checkpoint",
+            spec.kind()
+        );
+    };
+    if !dir.join(file).is_file() {
+        bail!(
+            "{at}.checkpoint: {} holds no {} checkpoint (no {file})",
+            dir.display(),
+            spec.kind()
+        );
+    }
+    Ok(())
 }
 
 impl SwarmFile {
@@ -472,21 +534,7 @@ impl SwarmFile {
         let days = self.scenario.run_period.days();
         c.spec
             .validate("controller", zones, days, c.checkpoint.is_some())?;
-        if let Some(dir) = &c.checkpoint {
-            let Some(file) = c.spec.checkpoint_file() else {
-                bail!(
-                    "controller.checkpoint is set but a {:?} controller has no checkpoint",
-                    c.spec.kind()
-                );
-            };
-            if !dir.join(file).is_file() {
-                bail!(
-                    "controller.checkpoint: {} holds no {} checkpoint (no {file})",
-                    dir.display(),
-                    c.spec.kind()
-                );
-            }
-        }
+        check_checkpoint("controller", &c.spec, c.checkpoint.as_deref())?;
         let mut names = std::collections::BTreeSet::new();
         for entry in &self.compare {
             if !vavswarm_proto::keys::valid_chunk(&entry.name) {
@@ -501,6 +549,42 @@ impl SwarmFile {
             entry
                 .spec
                 .validate(&format!("compare {:?}", entry.name), zones, days, false)?;
+        }
+        self.validate_shadows()
+    }
+
+    fn validate_shadows(&self) -> Result<()> {
+        let zones = self.zones.count as usize;
+        let days = self.scenario.run_period.days();
+        let mut names = std::collections::BTreeSet::new();
+        for (i, entry) in self.shadow.iter().enumerate() {
+            let (shadow, checkpoint) = (&entry.controller, entry.checkpoint.as_deref());
+            let at = format!("shadow[{i}]");
+            if !vavswarm_proto::keys::valid_chunk(&shadow.name) {
+                bail!(
+                    "{at}.name: {:?} must be 1-64 letters, digits, '-', '_' or '.'",
+                    shadow.name
+                );
+            }
+            if !names.insert(shadow.name.as_str()) {
+                bail!(
+                    "{at}.name: two [[shadow]] entries are named {:?}",
+                    shadow.name
+                );
+            }
+            if shadow.spec == ControllerSpec::None {
+                bail!("{at}.kind: a shadow needs a controller; \"none\" commands nothing");
+            }
+            if matches!(shadow.spec, ControllerSpec::Mpc(_)) && checkpoint.is_none() {
+                bail!(
+                    "{at}.checkpoint: an mpc shadow needs a model to control with (a folder holding {}, e.g. the checkpoint of a `vavswarm train` of the mpc): a shadow cannot identify one from commands no zone applies",
+                    vavswarm_agents::MPC_MODEL_FILE
+                );
+            }
+            shadow
+                .spec
+                .validate(&at, zones, days, checkpoint.is_some())?;
+            check_checkpoint(&at, &shadow.spec, checkpoint)?;
         }
         Ok(())
     }
@@ -518,12 +602,15 @@ impl SwarmFile {
     }
 
     /// Every node of the swarm, in the order the launcher starts them: the recorder, the
-    /// controller (unless there is none), the zones, and the plant last, which waits for the
-    /// others.
+    /// controller (unless there is none), the shadows (if any), the zones, and the plant last,
+    /// which waits for the others.
     pub fn roles(&self) -> Vec<Role> {
         let mut roles = vec![Role::Recorder];
         if self.controller.spec != ControllerSpec::None {
             roles.push(Role::Controller);
+        }
+        if !self.shadow.is_empty() {
+            roles.push(Role::Shadows);
         }
         roles.extend((0..self.zones.count).map(Role::Zone));
         roles.push(Role::Plant);
@@ -576,6 +663,50 @@ mod tests {
     }
 
     #[test]
+    fn shadows_read_back_and_run_in_one_node_the_plant_does_not_wait_on() {
+        let text = "[[shadow]]\nname = \"pid\"\nkind = \"pid\"\n\
+                    [[shadow]]\nname = \"dqn-frozen\"\nkind = \"dqn\"\n[shadow.learner]\nseed = 3\n";
+        let swarm: SwarmFile = toml::from_str(text).unwrap();
+        swarm.validate().unwrap();
+        let written = toml::to_string_pretty(&swarm).unwrap();
+        let back: SwarmFile = toml::from_str(&written).unwrap_or_else(|e| panic!("{e}\n{written}"));
+        assert_eq!(back.shadow, swarm.shadow);
+        let names: Vec<&str> = back
+            .shadow
+            .iter()
+            .map(|s| s.controller.name.as_str())
+            .collect();
+        assert_eq!(names, ["pid", "dqn-frozen"]);
+        assert!(
+            matches!(&back.shadow[1].controller.spec, ControllerSpec::Dqn(c) if c.learner.seed == 3)
+        );
+        let roles = swarm.roles();
+        assert_eq!(
+            roles[..3],
+            [Role::Recorder, Role::Controller, Role::Shadows]
+        );
+        assert_eq!(roles.iter().filter(|r| **r == Role::Shadows).count(), 1);
+        assert!(swarm.expected_nodes().contains(&"shadows".to_string()));
+        let alone: SwarmFile = toml::from_str("").unwrap();
+        assert!(!alone.roles().contains(&Role::Shadows));
+    }
+
+    #[test]
+    fn a_frozen_shadow_learns_nothing() {
+        for kind in crate::controllers::KINDS {
+            let mut spec = ControllerSpec::of_kind(kind).unwrap();
+            spec.set_training(true);
+            spec.freeze();
+            match &spec {
+                ControllerSpec::Dqn(c) => assert!(!c.training),
+                ControllerSpec::Maddpg(c) => assert!(!c.training),
+                ControllerSpec::Mpc(c) => assert_eq!(c.refit_every_days, 0.0),
+                _ => assert_eq!(spec, ControllerSpec::of_kind(kind).unwrap()),
+            }
+        }
+    }
+
+    #[test]
     fn an_empty_file_is_the_baseline_swarm() {
         let swarm: SwarmFile = toml::from_str("").unwrap();
         swarm.validate().unwrap();
@@ -625,6 +756,38 @@ mod tests {
             "controller.zones: 6",
         );
         bad("[[compare]]\nkind = \"pid\"\n", "needs a name");
+        bad(
+            "[[shadow]]\nkind = \"pid\"\n",
+            "every [[shadow]] entry needs a name",
+        );
+        bad(
+            "[[shadow]]\nname = \"a/b\"\nkind = \"pid\"\n",
+            "shadow[0].name",
+        );
+        bad(
+            "[[shadow]]\nname = \"a\"\n[[shadow]]\nname = \"a\"\nkind = \"pid\"\n",
+            "shadow[1].name: two [[shadow]] entries",
+        );
+        bad(
+            "[[shadow]]\nname = \"off\"\nkind = \"none\"\n",
+            "shadow[0].kind",
+        );
+        bad(
+            "[[shadow]]\nname = \"m\"\nkind = \"mpc\"\n",
+            "shadow[0].checkpoint",
+        );
+        bad(
+            "[[shadow]]\nname = \"m\"\nkind = \"mpc\"\ncheckpoint = \"/nowhere\"\n",
+            "shadow[0].checkpoint: /nowhere holds no mpc checkpoint",
+        );
+        bad(
+            "[[shadow]]\nname = \"p\"\nkind = \"pid\"\ncheckpoint = \"/nowhere\"\n",
+            "shadow[0].checkpoint is set",
+        );
+        bad(
+            "[[shadow]]\nname = \"p\"\nkind = \"pid\"\ngain = 1\n",
+            "gain",
+        );
         bad(
             "[[compare]]\nname = \"a\"\nkind = \"pid\"\n[[compare]]\nname = \"a\"\nkind = \"dqn\"\n",
             "two entries are named",

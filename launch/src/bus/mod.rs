@@ -22,6 +22,8 @@ pub enum Incoming {
     Sensors(u32, ZoneSensors),
     State(u32, ZoneState),
     Command(u32, ZoneCommand),
+    /// What shadow controller `.1` would command zone `.0`.
+    Shadow(u32, String, ZoneCommand),
     Actuation(u32, ZoneActuation),
     Episode(EpisodeControl),
     Record(StepRecord),
@@ -50,6 +52,9 @@ fn decode(topic: &Topic, bytes: &[u8]) -> Option<Incoming> {
         Topic::ZoneState(i) => Incoming::State(*i, ZoneState::decode(bytes).ok()?),
         Topic::ZoneCommand(i) => Incoming::Command(*i, ZoneCommand::decode(bytes).ok()?),
         Topic::ZoneActuation(i) => Incoming::Actuation(*i, ZoneActuation::decode(bytes).ok()?),
+        Topic::ZoneShadow(i, name) => {
+            Incoming::Shadow(*i, name.clone(), ZoneCommand::decode(bytes).ok()?)
+        }
         Topic::Episode => Incoming::Episode(EpisodeControl::decode(bytes).ok()?),
         Topic::Record => Incoming::Record(StepRecord::decode(bytes).ok()?),
         Topic::RecordAck => Incoming::RecordAck(RecordAck::decode(bytes).ok()?),

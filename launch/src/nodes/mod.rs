@@ -5,6 +5,7 @@ pub mod controller;
 pub mod cpu;
 pub mod plant;
 pub mod recorder;
+pub mod shadows;
 pub mod zone;
 
 use std::collections::BTreeSet;
@@ -26,6 +27,7 @@ pub enum NodeKind {
     Zone,
     Controller,
     Recorder,
+    Shadows,
 }
 
 /// One node of a swarm: its kind and, for a zone, which one. Its name (`plant`, `zone-3`,
@@ -36,6 +38,8 @@ pub enum Role {
     Zone(u32),
     Controller,
     Recorder,
+    /// Every `[[shadow]]` controller of the swarm file.
+    Shadows,
 }
 
 impl Role {
@@ -46,6 +50,7 @@ impl Role {
             Role::Zone(i) => format!("zone-{i}"),
             Role::Controller => "controller".into(),
             Role::Recorder => "recorder".into(),
+            Role::Shadows => "shadows".into(),
         }
     }
 
@@ -56,6 +61,7 @@ impl Role {
             Role::Zone(_) => NodeKind::Zone,
             Role::Controller => NodeKind::Controller,
             Role::Recorder => NodeKind::Recorder,
+            Role::Shadows => NodeKind::Shadows,
         }
     }
 
@@ -188,6 +194,7 @@ pub fn run(args: NodeArgs) -> Result<()> {
             "recorder".to_string(),
             recorder::run(&swarm, &run_dir, &link),
         ),
+        NodeKind::Shadows => (Role::Shadows.name(), shadows::run(&swarm, &run_dir, &link)),
     };
     cpu::record(&run_dir, &name);
     outcome

@@ -1,17 +1,20 @@
 //! The recorder node: writes every step record that crossed the bus to `steps.csv`, and the
-//! KPIs computed from them alone to `summary.json`, when the episode ends.
+//! KPIs computed from them alone to `summary.json`, when the episode ends. With `[[shadow]]`
+//! controllers it also writes `shadows.csv`: each shadow's command to each zone at each step
+//! beside the commanding controller's, and each shadow's agreement into `summary.json`. Those
+//! commands are not journaled: a restarted recorder starts `shadows.csv` again.
 
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::mpsc::RecvTimeoutError;
 use std::time::{Duration, Instant};
 
-use anyhow::Result;
-use vavswarm_agents::{KpiConfig, Kpis, RecordReward};
+use anyhow::{Context, Result};
+use vavswarm_agents::{KpiConfig, Kpis, RecordReward, ShadowLog, ShadowRow};
 use vavswarm_plant::model::FloorPlan;
 use vavswarm_proto::Topic;
 use vavswarm_proto::v1::episode_control::Kind;
-use vavswarm_proto::v1::{Header, RecordAck, StepRecord};
+use vavswarm_proto::v1::{Header, RecordAck, StepRecord, ZoneCommand};
 
 use crate::bus::Incoming;
 use crate::journal::Journal;
@@ -98,7 +101,8 @@ impl RecordSink {
     }
 
     /// Flushes `steps.csv` and writes `summary.json` into `run_dir`: the KPIs of the records
-    /// it holds, and which of the episode's `total` steps it does not (`missing`, as ranges).
+    /// it holds, which of the episode's `total` steps it does not (`missing`, as ranges), and
+    /// the shadows' agreement if there are shadows.
     pub fn finish(
         mut self,
         run_dir: &Path,
@@ -106,6 +110,7 @@ impl RecordSink {
         total: u64,
         missing: &[(u64, u64)],
         repeated: u64,
+        shadows: Option<serde_json::Value>,
     ) -> Result<()> {
         self.csv.flush()?;
         let dropped_by_zones: u64 = self.dropped.iter().sum();
@@ -125,9 +130,75 @@ impl RecordSink {
             },
             "dropped_messages": { "by_zone_agents": dropped_by_zones, "undecodable_at_recorder": undecodable },
         });
+        let mut summary = summary;
+        if let (Some(shadows), Some(map)) = (shadows, summary.as_object_mut()) {
+            map.insert("shadows".into(), shadows);
+        }
         write_json(&run_dir.join("summary.json"), &summary)?;
         tracing::info!(steps = self.kpis.steps(), "summary written");
         Ok(())
+    }
+}
+
+/// `shadows.csv` being written: the rows of [`ShadowLog`] as they are released.
+struct ShadowSink {
+    log: ShadowLog,
+    csv: csv::Writer<std::fs::File>,
+    path: std::path::PathBuf,
+}
+
+impl ShadowSink {
+    /// A sink for the swarm's shadows; `None` without any.
+    fn open(swarm: &SwarmFile, run_id: &str, run_dir: &Path) -> Result<Option<Self>> {
+        if swarm.shadow.is_empty() {
+            return Ok(None);
+        }
+        let names = swarm
+            .shadow
+            .iter()
+            .map(|s| s.controller.name.clone())
+            .collect();
+        let path = run_dir.join("shadows.csv");
+        let csv = csv::Writer::from_path(&path)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        Ok(Some(ShadowSink {
+            log: ShadowLog::new(run_id, EPISODE, swarm.zones.count as usize, names),
+            csv,
+            path,
+        }))
+    }
+
+    fn write(&mut self, rows: Vec<ShadowRow>) -> Result<()> {
+        for row in rows {
+            self.csv
+                .serialize(row)
+                .with_context(|| format!("cannot write {}", self.path.display()))?;
+        }
+        Ok(())
+    }
+
+    fn commanding(&mut self, command: &ZoneCommand) -> Result<()> {
+        let rows = self.log.add_commanding(command);
+        self.write(rows)
+    }
+
+    fn shadow(&mut self, name: &str, command: &ZoneCommand) -> Result<()> {
+        let rows = self.log.add_shadow(name, command);
+        self.write(rows)
+    }
+
+    /// Writes what is still open; returns what `summary.json` says of the shadows.
+    fn finish(mut self) -> Result<serde_json::Value> {
+        let rows = self.log.finish();
+        self.write(rows)?;
+        self.csv
+            .flush()
+            .with_context(|| format!("cannot write {}", self.path.display()))?;
+        Ok(serde_json::json!({
+            "agreement": self.log.agreement(),
+            "agrees_within_c": vavswarm_agents::AGREE_C,
+            "dropped_commands": self.log.drops(),
+        }))
     }
 }
 
@@ -283,8 +354,13 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
             "restarted: carrying on from the records already written"
         );
     }
+    let mut shadows = ShadowSink::open(swarm, &run_id, run_dir)?;
     bus.subscribe(&bus.keys.key(&Topic::Record), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx.clone())?;
+    if shadows.is_some() {
+        bus.subscribe(&bus.keys.all_shadows(), tx.clone())?;
+        bus.subscribe(&bus.keys.all_zones("command"), tx.clone())?;
+    }
     bus.watch_alive(tx)?;
     bus.declare_alive(&Role::Recorder.name())?;
     // Whoever holds the records this recorder lacks hands them over.
@@ -300,9 +376,13 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
     let plant = Role::Plant.name();
     loop {
         if let Some((since, total)) = stop {
-            // Every record is in, or nobody is left to send the rest.
+            // Every record is in, or nobody is left to send the rest; and every shadow's
+            // command, or the shadows are gone (a moment after, for what was on its way).
             let gone = !presence.present(&plant) || since.elapsed() >= patience;
-            if store.next >= total || gone {
+            let shadows_in = shadows.as_ref().is_none_or(|s| s.log.settled())
+                || !presence.present(&Role::Shadows.name())
+                    && since.elapsed() >= Duration::from_millis(500);
+            if (store.next >= total && shadows_in) || gone {
                 break;
             }
         }
@@ -331,6 +411,16 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
         };
         match event {
             Incoming::Record(record) => store.add(record)?,
+            Incoming::Command(zone, command) if zone == command.zone => {
+                if let Some(shadows) = &mut shadows {
+                    shadows.commanding(&command)?;
+                }
+            }
+            Incoming::Shadow(zone, name, command) if zone == command.zone => {
+                if let Some(shadows) = &mut shadows {
+                    shadows.shadow(&name, &command)?;
+                }
+            }
             // The plant's word that the episode is over, with the number of records it sent.
             Incoming::Episode(e) if e.kind() == Kind::Stop => {
                 stop = Some((Instant::now(), e.total_steps));
@@ -360,9 +450,10 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
         ..store.ack(false, false)
     };
     let repeated = store.repeated;
+    let shadows = shadows.map(ShadowSink::finish).transpose()?;
     store
         .sink
-        .finish(run_dir, undecodable, total, &missing, repeated)?;
+        .finish(run_dir, undecodable, total, &missing, repeated, shadows)?;
     bus.put(&Topic::RecordAck, &done)?;
     // Give the last message time to leave before the session closes.
     std::thread::sleep(Duration::from_millis(100));

@@ -128,11 +128,22 @@ pub fn agent_of(swarm: &SwarmFile, run_id: &str, zone: u32) -> ZoneAgent {
     })
 }
 
+/// What zone `zone`'s agent subscribes to (besides the liveliness tokens): its sensors, the
+/// commanding controller's commands to it and the episode, and nothing else (no shadow's
+/// commands: those are never applied).
+pub(crate) fn subscriptions(keys: &vavswarm_proto::Keys, zone: u32) -> [String; 3] {
+    [
+        keys.key(&Topic::ZoneSensors(zone)),
+        keys.key(&Topic::ZoneCommand(zone)),
+        keys.key(&Topic::Episode),
+    ]
+}
+
 pub fn run(swarm: &SwarmFile, run_dir: &Path, zone: u32, link: &super::Link) -> Result<()> {
     let (run_id, mut bus, tx, events) = super::join(swarm, link)?;
-    bus.subscribe(&bus.keys.key(&Topic::ZoneSensors(zone)), tx.clone())?;
-    bus.subscribe(&bus.keys.key(&Topic::ZoneCommand(zone)), tx.clone())?;
-    bus.subscribe(&bus.keys.key(&Topic::Episode), tx.clone())?;
+    for key in subscriptions(&bus.keys, zone) {
+        bus.subscribe(&key, tx.clone())?;
+    }
     bus.watch_alive(tx)?;
     bus.declare_alive(&Role::Zone(zone).name())?;
 
@@ -267,6 +278,34 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, zone: u32, link: &super::Link) -> 
                 }
                 _ => {}
             },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use zenoh::key_expr::KeyExpr;
+
+    #[test]
+    fn no_zone_hears_a_shadow() {
+        let keys = vavswarm_proto::Keys::new("run-1").unwrap();
+        let shadows = KeyExpr::try_from(keys.all_shadows()).unwrap();
+        let commands = KeyExpr::try_from(keys.all_zones("command")).unwrap();
+        let a_shadow = keys.key(&Topic::ZoneShadow(2, "pid".into()));
+        assert!(shadows.intersects(&KeyExpr::try_from(a_shadow.as_str()).unwrap()));
+        assert!(
+            !commands.intersects(&shadows),
+            "the recorder tells them apart"
+        );
+        for zone in 0..6 {
+            for key in subscriptions(&keys, zone) {
+                let key = KeyExpr::try_from(key.as_str()).unwrap();
+                assert!(!key.intersects(&shadows), "zone {zone} hears {key}");
+            }
+        }
+        for key in [keys.all_alive(), keys.all_supervised()] {
+            assert!(!KeyExpr::try_from(key).unwrap().intersects(&shadows));
         }
     }
 }
