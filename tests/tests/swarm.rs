@@ -737,3 +737,161 @@ fn the_bus_bench_times_every_exchange_of_both_buses() {
     let text = String::from_utf8_lossy(&refused.stderr);
     assert!(text.contains("--zones must be at least 1"), "{text}");
 }
+
+/// An MPC model for six zones, written into `dir` as a checkpoint: each zone drifts towards
+/// the outdoors and ON pulls it into the comfort band. Not identified from anything: a shadow
+/// needs some model to decide with, and this test asks only what the shadows send, not how well.
+fn mpc_checkpoint(dir: &Path) -> PathBuf {
+    let zone = serde_json::json!({
+        "intercept": 1.4, "outdoor": 0.03, "working": 0.2, "on": 0.0,
+        "heat": 0.5, "cool": 0.5, "heat_cap_f": 2.0, "cool_cap_f": 2.0,
+    });
+    let zones: Vec<serde_json::Value> = (0..6)
+        .map(|i| {
+            let mut z = zone.clone();
+            z["zones"] = (0..6).map(|j| if i == j { 0.95 } else { 0.0 }).collect();
+            z
+        })
+        .collect();
+    let model = serde_json::json!({
+        "features": "thermostat",
+        "zones": zones,
+        "energy": {
+            "intercept": 1e5, "outdoor": -500.0, "working": 1e4,
+            "on": vec![2e4; 6], "heat": vec![5e4; 6], "cool": vec![5e4; 6],
+        },
+    });
+    let checkpoint = dir.join("mpc-checkpoint");
+    std::fs::create_dir_all(&checkpoint).unwrap();
+    std::fs::write(
+        checkpoint.join(vavswarm_agents::MPC_MODEL_FILE),
+        model.to_string(),
+    )
+    .unwrap();
+    checkpoint
+}
+
+/// A CSV file's rows as maps from column name to field (no quoting in the files read here).
+fn csv_maps(text: &str) -> Vec<std::collections::HashMap<String, String>> {
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    lines
+        .map(|line| {
+            header
+                .iter()
+                .map(|h| h.to_string())
+                .zip(line.split(',').map(String::from))
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn shadow_controllers_log_their_commands_and_never_change_a_zone() {
+    let dir = tempfile::tempdir().unwrap();
+    let checkpoint = mpc_checkpoint(dir.path());
+    let shadows = format!(
+        "[[shadow]]\nname = \"pid\"\nkind = \"pid\"\n\
+         [[shadow]]\nname = \"mpc\"\nkind = \"mpc\"\ncheckpoint = {:?}\n",
+        checkpoint.display().to_string()
+    );
+    let commanding = "[controller]\nkind = \"schedule\"\n";
+    let with = swarm_file(
+        dir.path(),
+        "shadowed",
+        "",
+        &format!("{commanding}{shadows}"),
+    );
+    let without = swarm_file(dir.path(), "unshadowed", "", commanding);
+    let out = dir.path().join("run");
+    let started = Instant::now();
+    let (output, report) = finished(launch(&with, &out).spawn().unwrap());
+    eprintln!(
+        "the shadowed swarm took {:.1} s",
+        started.elapsed().as_secs_f64()
+    );
+    assert!(
+        output.status.success(),
+        "{report}\n{}",
+        vavswarm_tests::log_tails(&out)
+    );
+    assert_eq!(report["completed"], true, "{report}");
+    assert_eq!(report["plant"]["missed_zone_steps"], 0, "{report}");
+
+    // The zones did what the schedule said, as if no shadow were there: the same records.
+    let steps_csv = std::fs::read_to_string(out.join("steps.csv")).unwrap();
+    let (alone_csv, _) = undisturbed(dir.path(), &without);
+    if let Some(difference) = vavswarm_tests::csv_difference(&steps_csv, &alone_csv) {
+        panic!("the shadows changed what the zones did: {difference}");
+    }
+    // No zone ran under a comfort policy: the schedule sends set points, the shadows policies.
+    let records = csv_maps(&steps_csv);
+    assert_eq!(records.len() as u64, STEPS);
+    for record in &records {
+        for zone in 0..6 {
+            assert_eq!(record[&format!("zone{zone}_policy")], "0", "{record:?}");
+        }
+    }
+
+    // One row per recorded step, zone and shadow.
+    let rows = csv_maps(&std::fs::read_to_string(out.join("shadows.csv")).unwrap());
+    let mut expected = std::collections::BTreeSet::new();
+    for record in &records {
+        for zone in 0..6 {
+            for shadow in ["pid", "mpc"] {
+                expected.insert((record["step"].clone(), zone.to_string(), shadow.to_string()));
+            }
+        }
+    }
+    let got: std::collections::BTreeSet<(String, String, String)> = rows
+        .iter()
+        .map(|r| (r["step"].clone(), r["zone"].clone(), r["shadow"].clone()))
+        .collect();
+    assert_eq!(
+        got.len(),
+        rows.len(),
+        "a (step, zone, shadow) written twice"
+    );
+    assert_eq!(
+        got, expected,
+        "shadows.csv's rows against steps.csv's steps"
+    );
+
+    // Both shadows send policies; the schedule set points; summary.json counts what the rows say.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for shadow in ["pid", "mpc"] {
+        let mine: Vec<_> = rows.iter().filter(|r| r["shadow"] == shadow).collect();
+        assert!(
+            mine.iter()
+                .all(|r| (r["policy"] == "ON" || r["policy"] == "OFF") && r["heating_c"].is_empty()),
+            "{shadow} sends ON/OFF"
+        );
+        assert!(mine.iter().all(|r| r["commanding_policy"].is_empty()
+            && !r["commanding_heating_c"].is_empty()
+            && (r["agrees"] == "true" || r["agrees"] == "false")));
+        let agreeing = mine.iter().filter(|r| r["agrees"] == "true").count() as u64;
+        let figures = &summary["shadows"]["agreement"][shadow];
+        assert_eq!(figures["steps"], STEPS, "{figures}");
+        assert_eq!(figures["commands"], mine.len() as u64, "{figures}");
+        assert_eq!(figures["compared"], mine.len() as u64, "{figures}");
+        assert_eq!(figures["agreeing"], agreeing, "{figures}");
+        let pct = figures["agreement_pct"].as_f64().unwrap();
+        assert!(
+            (pct - agreeing as f64 / mine.len() as f64 * 100.0).abs() < 1e-9,
+            "{figures}"
+        );
+    }
+    // The PID does not follow the schedule everywhere (ON is the schedule's occupied band, OFF
+    // not its setback), nor nowhere.
+    let pid = &summary["shadows"]["agreement"]["pid"];
+    let pid_pct = pid["agreement_pct"].as_f64().unwrap();
+    assert!(0.0 < pid_pct && pid_pct < 100.0, "{pid}");
+    let shadows_json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("shadows.json")).unwrap()).unwrap();
+    assert_eq!(shadows_json["mpc"]["kind"], "mpc", "{shadows_json}");
+    assert_eq!(
+        shadows_json["pid"]["decide_us"]["steps"], STEPS,
+        "{shadows_json}"
+    );
+}
