@@ -6,6 +6,7 @@ pub mod cpu;
 pub mod field;
 pub mod plant;
 pub mod recorder;
+pub mod shadows;
 pub mod site;
 pub mod zone;
 
@@ -29,6 +30,7 @@ pub enum NodeKind {
     Controller,
     Recorder,
     Site,
+    Shadows,
 }
 
 /// One node of a swarm: its kind and, for a zone, which one. Its name (`plant`, `zone-3`,
@@ -41,6 +43,8 @@ pub enum Role {
     Recorder,
     /// The plant's stand-in when the zones are field devices: the clock and the records.
     Site,
+    /// Every `[[shadow]]` controller of the swarm file.
+    Shadows,
 }
 
 impl Role {
@@ -52,6 +56,7 @@ impl Role {
             Role::Controller => "controller".into(),
             Role::Recorder => "recorder".into(),
             Role::Site => "site".into(),
+            Role::Shadows => "shadows".into(),
         }
     }
 
@@ -63,6 +68,7 @@ impl Role {
             Role::Controller => NodeKind::Controller,
             Role::Recorder => NodeKind::Recorder,
             Role::Site => NodeKind::Site,
+            Role::Shadows => NodeKind::Shadows,
         }
     }
 
@@ -196,6 +202,7 @@ pub fn run(args: NodeArgs) -> Result<()> {
             recorder::run(&swarm, &run_dir, &link),
         ),
         NodeKind::Site => ("site".to_string(), site::run(&swarm, &run_dir, &link)),
+        NodeKind::Shadows => (Role::Shadows.name(), shadows::run(&swarm, &run_dir, &link)),
     };
     cpu::record(&run_dir, &name);
     outcome
