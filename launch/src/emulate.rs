@@ -453,3 +453,88 @@ pub fn run(args: &EmulateArgs) -> Result<()> {
     emulator.shutdown();
     Ok(())
 }
+
+/// The point maps of the emulated devices, as shipped in `launch/swarms/points/`.
+pub const POINT_MAPS: [(&str, &str); 3] = [
+    (
+        "emulated-zone-bacnet.csv",
+        include_str!("../swarms/points/emulated-zone-bacnet.csv"),
+    ),
+    (
+        "emulated-site-bacnet.csv",
+        include_str!("../swarms/points/emulated-site-bacnet.csv"),
+    ),
+    (
+        "emulated-zone-modbus.csv",
+        include_str!("../swarms/points/emulated-zone-modbus.csv"),
+    ),
+];
+
+/// Writes [`POINT_MAPS`] into `dir`.
+pub fn write_point_maps(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    for (name, text) in POINT_MAPS {
+        let path = dir.join(name);
+        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// Free loopback ports, UDP (BACnet) or TCP (Modbus), held together so they differ.
+fn free_ports(count: usize, udp: bool) -> Result<Vec<u16>> {
+    let mut udp_held = Vec::new();
+    let mut tcp_held = Vec::new();
+    let mut ports = Vec::new();
+    for _ in 0..count {
+        let port = if udp {
+            let s = std::net::UdpSocket::bind("127.0.0.1:0")?;
+            let port = s.local_addr()?.port();
+            udp_held.push(s);
+            port
+        } else {
+            let s = std::net::TcpListener::bind("127.0.0.1:0")?;
+            let port = s.local_addr()?.port();
+            tcp_held.push(s);
+            port
+        };
+        ports.push(port);
+    }
+    Ok(ports)
+}
+
+/// A swarm file for an accelerated run against the emulator on loopback: one January day of
+/// plan A, its six zones as `protocol` ("bacnet" or "modbus") devices on free ports with the
+/// emulated devices' maps in `points` (see [`write_point_maps`]), a BACnet site device whose
+/// clock the site follows, short polls and time-outs; `controller` is the `[controller]`
+/// table's body and `extra` is appended.
+pub fn loopback_swarm(
+    name: &str,
+    protocol: &str,
+    points: &Path,
+    controller: &str,
+    extra: &str,
+) -> Result<String> {
+    let zone_ports = free_ports(6, protocol == "bacnet")?;
+    let site_port = free_ports(1, true)?[0];
+    let map = |file: &str| points.join(file).display().to_string();
+    let mut text = format!(
+        "name = \"{name}\"\n\
+         [scenario]\nplan = \"plan-a\"\nvariant = \"open\"\nlocation = \"greenville\"\n\
+         run_period = {{ begin = \"01-04\", end = \"01-04\" }}\n\
+         [timeouts]\nwaits = \"deadline\"\nactuation_ms = 120\ncommand_ms = 60\nstartup_s = 60\n\
+         [controller]\n{controller}\n\
+         [site]\nclock = \"device\"\n\
+         [site.device]\nprotocol = \"bacnet\"\naddress = \"127.0.0.1:{site_port}\"\nregistry = \"{}\"\n\
+         [zones]\ncount = 6\nsource = \"gateway\"\n\
+         [zones.gateway]\npoll_interval_ms = 25\nbackoff_initial_ms = 100\nbackoff_max_ms = 400\n",
+        map("emulated-site-bacnet.csv")
+    );
+    let zone_map = map(&format!("emulated-zone-{protocol}.csv"));
+    for port in zone_ports {
+        text.push_str(&format!(
+            "[[zones.devices]]\nprotocol = \"{protocol}\"\naddress = \"127.0.0.1:{port}\"\ntimeout_ms = 300\nregistry = \"{zone_map}\"\n"
+        ));
+    }
+    text.push_str(extra);
+    Ok(text)
+}

@@ -21,56 +21,18 @@ static PACED: Mutex<()> = Mutex::new(());
 
 const STEPS: u64 = 288;
 
+/// A file of the shipped point maps (`launch/swarms/points/`; `""`: the folder).
 fn points(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../launch/swarms/points")
         .join(name)
 }
 
-/// Free loopback ports: UDP (BACnet) or TCP (Modbus).
-fn free_ports(count: usize, udp: bool) -> Vec<u16> {
-    let mut held = Vec::new();
-    let mut ports = Vec::new();
-    for _ in 0..count {
-        if udp {
-            let s = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-            ports.push(s.local_addr().unwrap().port());
-            held.push(Box::new(s) as Box<dyn std::any::Any>);
-        } else {
-            let s = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-            ports.push(s.local_addr().unwrap().port());
-            held.push(Box::new(s) as Box<dyn std::any::Any>);
-        }
-    }
-    ports
-}
-
 /// A one-day swarm file of six gateway zones (`protocol`) and a BACnet site device with the
-/// clock, on free loopback ports; `extra` is appended (more sections).
+/// clock, on free loopback ports, with the shipped point maps of the emulated devices.
 fn hil_file(dir: &Path, name: &str, protocol: &str, controller: &str, extra: &str) -> PathBuf {
-    let udp = protocol == "bacnet";
-    let zone_ports = free_ports(6, udp);
-    let site_port = free_ports(1, true)[0];
-    let registry = points(&format!("emulated-zone-{protocol}.csv"));
-    let mut text = format!(
-        "name = \"{name}\"\n\
-         [scenario]\nplan = \"plan-a\"\nvariant = \"open\"\nlocation = \"greenville\"\n\
-         run_period = {{ begin = \"01-04\", end = \"01-04\" }}\n\
-         [timeouts]\nwaits = \"deadline\"\nactuation_ms = 120\ncommand_ms = 60\nstartup_s = 60\n\
-         [controller]\n{controller}\n\
-         [site]\nclock = \"device\"\n\
-         [site.device]\nprotocol = \"bacnet\"\naddress = \"127.0.0.1:{site_port}\"\nregistry = \"{}\"\n\
-         [zones]\ncount = 6\nsource = \"gateway\"\n\
-         [zones.gateway]\npoll_interval_ms = 25\nbackoff_initial_ms = 100\nbackoff_max_ms = 400\n",
-        points("emulated-site-bacnet.csv").display()
-    );
-    for port in zone_ports {
-        text.push_str(&format!(
-            "[[zones.devices]]\nprotocol = \"{protocol}\"\naddress = \"127.0.0.1:{port}\"\ntimeout_ms = 300\nregistry = \"{}\"\n",
-            registry.display()
-        ));
-    }
-    text.push_str(extra);
+    let text =
+        vavswarm::emulate::loopback_swarm(name, protocol, &points(""), controller, extra).unwrap();
     let path = dir.join(format!("{name}.toml"));
     std::fs::write(&path, text).unwrap();
     path

@@ -1,6 +1,7 @@
 //! `vavswarm bench`: speed measured as ratios against a baseline in the same run.
 
 pub mod bus;
+pub mod gateway;
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -95,6 +96,23 @@ enum BenchWhat {
         #[arg(long)]
         json: bool,
     },
+    /// Gateway zones against the emulator: a device poll, a set-point write with its
+    /// read-back, and the lock-step round, p50/p99, beside the simulated swarm's round.
+    Gateway {
+        /// bacnet or modbus.
+        #[arg(long, default_value = "bacnet")]
+        protocol: String,
+        /// Steps of the emulated day run through the gateways.
+        #[arg(long, default_value_t = 144)]
+        steps: u64,
+        /// The emulator's pace, times real time.
+        #[arg(long, default_value_t = 1200.0)]
+        speed: f64,
+        #[arg(long, default_value = "runs/bench-gateway")]
+        out: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
     /// The baseline through the whole process swarm vs the same period through the plant alone,
     /// with the p50/p99 wait of one lock-step round.
     Swarm {
@@ -132,6 +150,13 @@ pub fn run(args: BenchArgs) -> Result<()> {
             json,
         } => plant(end, repeat.max(1), &out, json),
         BenchWhat::Swarm { end, out, json } => swarm(end, &out, json),
+        BenchWhat::Gateway {
+            protocol,
+            steps,
+            speed,
+            out,
+            json,
+        } => gateway::run(&protocol, steps, speed, &out, json),
         BenchWhat::Bus {
             zones,
             hops,

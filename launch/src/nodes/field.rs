@@ -10,12 +10,15 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use vavswarm_gateway::device::AnyDevice;
-use vavswarm_gateway::gateway::{ControllerLost, Gateway, GatewayCounters, Setpoints};
+use vavswarm_gateway::gateway::{
+    ControllerLost, Gateway, GatewayCounters, PollReport, Setpoints, WriteOutcome,
+};
 use vavswarm_gateway::points::{DeviceKind, Role as PointRole};
 use vavswarm_proto::Topic;
 use vavswarm_proto::v1::{Mode, ZoneActuation, ZoneReading};
 
 use crate::bus::Bus;
+use crate::nodes::controller::quantiles_us;
 use crate::swarm::SwarmFile;
 
 /// Zone `zone`'s field device and its gateway.
@@ -30,6 +33,10 @@ pub struct FieldZone {
     written: bool,
     /// The controller was reported lost and the device's slots given back.
     handed_back: bool,
+    /// Each poll that reached the device (request to decoded readings), and each write of a
+    /// changed command (request to read-back), µs.
+    poll_us: Vec<f64>,
+    write_us: Vec<f64>,
 }
 
 /// What the node writes at the end (`zone-<i>/gateway.json`).
@@ -40,6 +47,10 @@ struct GatewayReport<'a> {
     counters: &'a GatewayCounters,
     /// Command slots still held after the hand-back (empty when it succeeded).
     still_held: Vec<String>,
+    /// A poll that reached the device, and a write of a changed command with its read-back,
+    /// µs: p50, p99 and how many.
+    poll_us: serde_json::Value,
+    write_us: serde_json::Value,
 }
 
 impl FieldZone {
@@ -66,6 +77,8 @@ impl FieldZone {
             wanted: None,
             written: false,
             handed_back: false,
+            poll_us: Vec::new(),
+            write_us: Vec::new(),
         })
     }
 
@@ -79,7 +92,11 @@ impl FieldZone {
     pub fn poll(&mut self, bus: &Bus) -> Result<()> {
         self.next_poll = Instant::now() + self.gateway.config().poll_interval();
         let was_online = self.gateway.is_online();
-        self.rt.block_on(self.gateway.poll());
+        let started = Instant::now();
+        let polled = self.rt.block_on(self.gateway.poll());
+        if matches!(polled, PollReport::Polled { .. }) {
+            self.poll_us.push(started.elapsed().as_secs_f64() * 1e6);
+        }
         let online = self.gateway.is_online();
         if online != was_online {
             if online {
@@ -129,8 +146,14 @@ impl FieldZone {
 
     fn write(&mut self, setpoints: Setpoints) {
         self.wanted = Some(setpoints);
+        let started = Instant::now();
         match self.rt.block_on(self.gateway.command(setpoints)) {
-            Ok(_) => self.written = true,
+            Ok(outcomes) => {
+                self.written = true;
+                if outcomes.iter().any(|o| *o != WriteOutcome::Unchanged) {
+                    self.write_us.push(started.elapsed().as_secs_f64() * 1e6);
+                }
+            }
             Err(e) => {
                 self.written = false;
                 tracing::warn!(zone = self.zone, %e, "set points not written");
@@ -182,6 +205,8 @@ impl FieldZone {
             online_at_end: self.gateway.is_online(),
             counters: self.gateway.counters(),
             still_held,
+            poll_us: quantiles_us(&mut self.poll_us),
+            write_us: quantiles_us(&mut self.write_us),
         };
         crate::output::write_json(&node_dir.join("gateway.json"), &report)
     }
