@@ -18,7 +18,9 @@ pub fn init_logging(verbose: u8) {
     };
     // Every mesh peer warns once that, with gossip off, it "cannot de-duplicate data
     // traversing region gateways": a mesh has none, and gossip stays off (docs/swarm.md).
-    let quiet = "zenoh::net::routing::hat::peer=error";
+    // The emulator's BACnet devices warn once each that their vendor id is ASHRAE's (0): an
+    // emulated device has no vendor of its own to give.
+    let quiet = "zenoh::net::routing::hat::peer=error,bacnet_server::server::lifecycle=error";
     let default = if verbose > 2 {
         default.to_string()
     } else {

@@ -245,6 +245,8 @@ fn a_day_through_bacnet_gateways_uses_the_energy_of_the_simulated_swarm() {
 
 #[test]
 fn a_frozen_dqn_runs_a_day_through_modbus_gateways_and_every_step_is_recorded() {
+    // The training below would take a core from a paced run beside it.
+    let _one = PACED.lock().unwrap_or_else(|p| p.into_inner());
     let dir = tempfile::tempdir().unwrap();
     // A checkpoint: one simulated day of learning, in process.
     let train = dir.path().join("train.toml");
@@ -267,14 +269,12 @@ fn a_frozen_dqn_runs_a_day_through_modbus_gateways_and_every_step_is_recorded() 
         String::from_utf8_lossy(&output.stderr)
     );
     let checkpoint = trained.join("checkpoint");
-
-    let _one = PACED.lock().unwrap_or_else(|p| p.into_inner());
     let controller = format!(
         "kind = \"dqn\"\ntraining = false\ncheckpoint = \"{}\"",
         checkpoint.display()
     );
     let swarm = hil_file(dir.path(), "hil-dqn", "modbus", &controller, "");
-    let mut emulator = emulate(&swarm, &dir.path().join("emulator"), 1200.0);
+    let mut emulator = emulate(&swarm, &dir.path().join("emulator"), 2400.0);
     let run = dir.path().join("run");
     let report = launch(&swarm, &run);
     assert_eq!(
