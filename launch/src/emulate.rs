@@ -394,7 +394,7 @@ impl Emulator {
             .map_err(|_| anyhow::anyhow!("the emulator's thread panicked"))?
     }
 
-    /// Stops serving every device.
+    /// Stops serving every device (a simulation still running ends on its own).
     pub fn shutdown(self) {
         let mut devices = self.devices.lock().unwrap_or_else(|p| p.into_inner());
         self.rt.block_on(async {

@@ -414,6 +414,13 @@ fn a_device_killed_mid_run_goes_offline_and_rejoins_and_garbage_never_reaches_th
             "an offline zone sits the step out"
         );
     }
+    let controller_log = std::fs::read_to_string(run.join("logs/controller.log")).unwrap();
+    assert!(
+        controller_log
+            .lines()
+            .any(|l| l.contains("deciding without every zone's state") && l.contains("[2]")),
+        "the controller saw zone 2 missing"
+    );
     let garbage = offline(3);
     assert!(
         !garbage.is_empty() && garbage.iter().all(|k| (36..=50).contains(k)),
@@ -464,6 +471,82 @@ fn a_device_killed_mid_run_goes_offline_and_rejoins_and_garbage_never_reaches_th
                 "zone {zone} {role}: {slots:?}"
             );
         }
+    }
+    emulator.shutdown();
+}
+
+#[test]
+fn a_wall_clock_site_without_a_device_takes_the_weather_file_and_leaves_the_energy_unknown() {
+    let _one = PACED.lock().unwrap_or_else(|p| p.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    // No site device: the wall clock paces 24 steps at 3,000x, in New York's time zone.
+    let text = vavswarm::emulate::loopback_swarm(
+        "hil-wall",
+        "modbus",
+        &points(""),
+        "kind = \"schedule\"",
+        "",
+    )
+    .unwrap();
+    let site = text.find("[site]").unwrap();
+    let zones = text.find("[zones]").unwrap();
+    let text = format!(
+        "{}[site]\nclock = \"wall\"\nspeed = 3000.0\nsteps = 24\ntime_zone = \"America/New_York\"\n{}",
+        &text[..site],
+        &text[zones..]
+    );
+    let swarm_path = dir.path().join("hil-wall.toml");
+    std::fs::write(&swarm_path, text).unwrap();
+    let swarm = SwarmFile::load(&swarm_path).unwrap();
+    let emulator = Emulator::start(
+        &swarm,
+        EmulatorOptions {
+            speed: 3000.0,
+            wait_for_clients: None,
+            out_dir: dir.path().join("emulator"),
+        },
+    )
+    .unwrap();
+    let run = dir.path().join("run");
+    let report = launch(&swarm_path, &run);
+    assert_eq!(
+        report["completed"],
+        true,
+        "{report}\n{}",
+        vavswarm_tests::log_tails(&run)
+    );
+    let rows = steps(&run);
+    assert_eq!(rows.len(), 24, "the wall clock's 24 steps");
+    for row in &rows {
+        assert_eq!(
+            row["hvac_j"], "NaN",
+            "no meter: a step's energy is unknown, not zero"
+        );
+        let outdoor: f64 = row["outdoor_c"].parse().unwrap();
+        assert!(
+            (-30.0..45.0).contains(&outdoor),
+            "outdoor {outdoor} C from the weather file"
+        );
+    }
+    let energy = &report["summary"]["kpis"]["episodes"][0]["energy"];
+    assert!(
+        energy["hvac_mj"].is_null(),
+        "the KPIs say unknown: {energy}"
+    );
+    let site = read_json(&run.join("site.json"));
+    assert_eq!(site["outdoor_from_weather_file"], 24, "{site}");
+    assert_eq!(site["energy_unknown_steps"], 24, "{site}");
+    // Consecutive steps are 5 simulated minutes apart, whatever the wall clock did.
+    let hours: Vec<f64> = rows
+        .iter()
+        .map(|r| r["sim_hours"].parse().unwrap())
+        .collect();
+    for pair in hours.windows(2) {
+        let d = pair[1] - pair[0];
+        assert!(
+            (d - 1.0 / 12.0).abs() < 1e-3 || d < -8000.0,
+            "steps {pair:?} apart"
+        );
     }
     emulator.shutdown();
 }

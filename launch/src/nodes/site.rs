@@ -506,6 +506,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
     let poll = swarm.zones.gateway.poll_interval();
     let started = Instant::now();
     let mut k = 0u64;
+    let mut first = true;
     let mut stopped_early = false;
     let last = loop {
         // Step k's start is the end of step k-1, whose meter reading closes its record.
@@ -528,7 +529,8 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
             driver.report.skipped_steps += skipped;
             k += skipped;
         }
-        let energy = if driver.meter_at_step.is_none() && driver.meter_first.is_none() {
+        // At the first step there is no step before (the wire's "zero at step 0").
+        let energy = if std::mem::take(&mut first) {
             driver.meter_first = now.meter_j;
             driver.meter_at_step = now.meter_j;
             StepEnergy::default()
