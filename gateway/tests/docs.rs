@@ -4,7 +4,8 @@
 use std::path::Path;
 
 use serde::Deserialize;
-use vavswarm_gateway::points::{BacnetPoint, DeviceKind, PointMap, Protocol};
+use vavswarm_gateway::config::DeviceConfig;
+use vavswarm_gateway::points::{DeviceKind, PointMap, Protocol};
 
 fn doc() -> String {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/gateways.md");
@@ -27,12 +28,7 @@ struct Swarm {
 
 #[derive(Deserialize)]
 struct Zones {
-    gateway: Gateway,
-}
-
-#[derive(Deserialize)]
-struct Gateway {
-    points: Vec<BacnetPoint>,
+    devices: Vec<DeviceConfig>,
 }
 
 #[test]
@@ -56,11 +52,13 @@ fn the_documented_registries_and_inline_points_validate() {
     }
     let inline: Vec<String> = blocks(&text, "toml")
         .into_iter()
-        .filter(|b| b.contains("[[zones.gateway.points]]") && !b.contains("protocol ="))
+        .filter(|b| b.contains("\n[[zones.devices.points]]") && !b.contains("registry ="))
         .collect();
     assert_eq!(inline.len(), 1);
     let swarm: Swarm = toml::from_str(&inline[0]).expect("the inline points parse");
-    PointMap::bacnet(DeviceKind::Zone, &swarm.zones.gateway.points)
+    assert_eq!(swarm.zones.devices.len(), 1);
+    swarm.zones.devices[0]
+        .point_map(DeviceKind::Zone, Path::new("."))
         .expect("the inline points validate");
 }
 

@@ -37,6 +37,10 @@ enum Command {
     /// Launch a swarm from its swarm file: a zenoh router, the plant, one process per zone, the
     /// controller and the recorder; prints the KPIs the recorder measured.
     Launch(launcher::LaunchArgs),
+    /// Run this host's part of a swarm across hosts: its router, linked to the coordinator's
+    /// (the first of the swarm file's [[hosts]], where `vavswarm launch` runs), and the nodes
+    /// placed on it, supervised with their restart policies, until the episode ends.
+    Join(JoinArgs),
     /// Train a learning controller (DQN, MADDPG or MPC) on the live swarm: one launch per
     /// epoch, resumed from the last checkpoint, with per-epoch KPIs and figures.
     Train(train::TrainArgs),
@@ -58,6 +62,21 @@ enum Command {
     /// One answering process of `vavswarm bench bus` (started by it).
     #[command(hide = true)]
     BusEcho(bench::bus::EchoArgs),
+}
+
+#[derive(Args)]
+struct JoinArgs {
+    /// The swarm file (the same on every host).
+    swarm: PathBuf,
+    /// This host's name in the swarm file's [[hosts]].
+    #[arg(long)]
+    host: String,
+    /// This host's run folder (default: runs/<run-id>-<host>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Show nothing of the nodes on the console (their logs keep everything).
+    #[arg(long)]
+    quiet: bool,
 }
 
 #[derive(Args, Clone)]
@@ -237,6 +256,26 @@ fn run(command: Command, verbose: u8) -> Result<()> {
                 Ok(())
             } else {
                 anyhow::bail!("the swarm's episode did not complete")
+            }
+        }
+        Command::Join(args) => {
+            let launch = launcher::LaunchArgs {
+                swarm: args.swarm,
+                out: args.out,
+                run_id: None,
+                quiet: args.quiet,
+                json: false,
+                baseline: None,
+                in_process: false,
+                speed: None,
+                verbose,
+                stop_with_parent: false,
+                join_host: Some(args.host),
+            };
+            if launcher::run(launch)? {
+                Ok(())
+            } else {
+                anyhow::bail!("this host's nodes did not end cleanly")
             }
         }
         Command::Node(args) => nodes::run(args),

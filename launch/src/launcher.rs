@@ -52,6 +52,9 @@ pub struct LaunchArgs {
     /// The `-v` count of the command line (set by it, not a flag of its own).
     #[arg(skip)]
     pub verbose: u8,
+    /// Set by `vavswarm join`: the host of the swarm file this launcher runs (not the first).
+    #[arg(skip)]
+    pub join_host: Option<String>,
     /// Stop as on Ctrl-C when the process that started this one ends (train, evaluate and
     /// compare set it for their runs, so a killed `vavswarm train` leaves no run going).
     #[arg(long, hide = true)]
@@ -247,11 +250,43 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
             "--in-process runs EnergyPlus in this process: a swarm whose zones are field devices (zones.source = \"gateway\") runs as processes only"
         );
     }
+    if args.in_process && !swarm.hosts.is_empty() {
+        bail!(
+            "--in-process runs every node in this process: a swarm across [[hosts]] runs as processes only"
+        );
+    }
+    // Which host this is: the coordinator (the first) for `launch`, the one named for `join`.
+    let here = match &args.join_host {
+        Some(name) => {
+            let Some(host) = swarm.hosts.iter().find(|h| &h.name == name) else {
+                bail!(
+                    "--host {name:?}: the swarm file's hosts are {}",
+                    swarm
+                        .hosts
+                        .iter()
+                        .map(|h| h.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
+            };
+            if swarm.hosts.first() == Some(host) {
+                bail!(
+                    "--host {name:?} is the coordinator (the first of [[hosts]]): run `vavswarm launch` there"
+                );
+            }
+            Some(host.clone())
+        }
+        None => swarm.hosts.first().cloned(),
+    };
+    let joining = args.join_host.is_some();
     let run_id = swarm.resolve_run_id();
-    let run_dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("runs").join(&run_id));
+    let run_dir = args.out.clone().unwrap_or_else(|| {
+        let folder = match &args.join_host {
+            Some(host) => format!("{run_id}-{host}"),
+            None => run_id.clone(),
+        };
+        PathBuf::from("runs").join(folder)
+    });
     if run_dir.join("swarm.toml").exists() {
         bail!(
             "{} already holds a run; choose another run_id or --out",
@@ -297,14 +332,23 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         );
     }
 
-    let port = if swarm.bus.port == 0 {
-        bus::free_listen_ports(&swarm.bus.host, 1)?[0]
-    } else {
-        swarm.bus.port
+    let endpoint = match &here {
+        Some(host) => host.endpoint(),
+        None => {
+            let port = if swarm.bus.port == 0 {
+                bus::free_listen_ports(&swarm.bus.host, 1)?[0]
+            } else {
+                swarm.bus.port
+            };
+            format!("tcp/{}:{port}", swarm.bus.host)
+        }
     };
-    let endpoint = format!("tcp/{}:{port}", swarm.bus.host);
-    // The plant starts last: it waits for everyone else.
-    let roles = swarm.roles();
+    // The plant starts last: it waits for everyone else. Across hosts, only this host's.
+    let roles: Vec<Role> = swarm
+        .roles()
+        .into_iter()
+        .filter(|role| swarm.host_of(role).cloned() == here)
+        .collect();
 
     let mesh = swarm.bus.mode == BusMode::Mesh;
     // In a mesh the launcher is a peer too, and each node listens on a loopback port of its
@@ -317,6 +361,14 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
     };
     let session = if mesh {
         bus::start_mesh_peer(&launcher_peer, swarm.bus.low_latency)?
+    } else if joining {
+        // Linked to the coordinator's router, dialled again whenever the link drops.
+        let coordinator = swarm.hosts.first().map(|h| h.endpoint());
+        bus::start_linked_router(
+            &endpoint,
+            &Vec::from_iter(coordinator),
+            swarm.bus.low_latency,
+        )?
     } else {
         bus::start_router(&endpoint, swarm.bus.low_latency)?
     };
@@ -367,7 +419,8 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
     for node in nodes.iter_mut() {
         spawn(node, &logs, &watcher)?;
     }
-    let plant = nodes.len() - 1;
+    // The node whose end is the run's (none on a host that only joins).
+    let plant = nodes.iter().position(|n| n.role == swarm.stepper());
     let mut stop_sent_at: Option<Instant> = None;
     // Why the launcher ended the run, when it did (a node out of restarts).
     let mut gave_up: Option<String> = None;
@@ -405,7 +458,8 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
             break false;
         }
         // Restarting a node only makes sense while the plant still runs (or will again).
-        let plant_running = nodes[plant].exit.is_none() || nodes[plant].restart_at.is_some();
+        let plant_running =
+            plant.is_none_or(|p| nodes[p].exit.is_none() || nodes[p].restart_at.is_some());
         for node in nodes.iter_mut() {
             if let Some(child) = node.child.as_mut()
                 && let Ok(Some(status)) = child.try_wait()
@@ -459,8 +513,16 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
                 spawn(node, &logs, &watcher)?;
             }
         }
-        if let Some(status) = nodes[plant].exit
-            && nodes[plant].restart_at.is_none()
+        if plant.is_none()
+            && nodes
+                .iter()
+                .all(|n| n.child.is_none() && n.restart_at.is_none())
+        {
+            // A joining host: its nodes have all ended (they stop at the episode's STOP).
+            break nodes.iter().all(|n| n.exit.is_some_and(|s| s.success()));
+        }
+        if let Some(status) = plant.and_then(|p| nodes[p].exit)
+            && plant.is_some_and(|p| nodes[p].restart_at.is_none())
         {
             // The plant is done: the recorder writes the summary, the others stop on their own.
             wait_for_exit(&mut nodes, Duration::from_secs(10));
@@ -483,6 +545,19 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
     }
     if orphaned.load(Ordering::SeqCst) {
         return Ok(false);
+    }
+    if joining {
+        eprintln!(
+            "vavswarm join: host {}: {} node(s) {}; the verdict is the coordinator's",
+            here.as_ref().map_or("", |h| h.name.as_str()),
+            nodes.len(),
+            if completed {
+                "ended cleanly"
+            } else {
+                "did not end cleanly (see the logs)"
+            }
+        );
+        return Ok(completed && gave_up.is_none());
     }
     let ended = match (gave_up, completed) {
         (Some(why), _) => Err(why),

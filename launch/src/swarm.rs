@@ -1,5 +1,6 @@
 //! The swarm file: one declarative picture of a run (docs/swarm.md).
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -42,6 +43,13 @@ pub struct SwarmFile {
     /// devices (`zones.source = "gateway"`).
     #[serde(default)]
     pub site: SiteSection,
+    /// The hosts of a swarm that spans machines (`[[hosts]]`, the first the coordinator, where
+    /// `vavswarm launch` runs; `vavswarm join FILE --host NAME` on each other); none: one host.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub hosts: Vec<Host>,
+    /// Which host runs which node (default: the first host).
+    #[serde(default, skip_serializing_if = "Placement::is_empty")]
+    pub placement: Placement,
     /// `true`: every node journals what it acts on, and the plant keeps each record until the
     /// recorder has written it, so a node restarted after a crash carries on with nothing lost.
     /// `false` only to measure what that costs (`vavswarm bench swarm`): a restarted node then
@@ -90,6 +98,9 @@ pub struct BusConfig {
     /// TCP port; 0 picks a free one (below the kernel's ephemeral range, as the nodes').
     #[serde(default)]
     pub port: u16,
+    /// Accept plain TCP between hosts (`[[hosts]]` with addresses that are not loopback).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub insecure: bool,
     /// zenoh's low-latency transport: a put is written to the socket by the thread that
     /// makes it, with no transmission task in between, which shortens the lock-step round
     /// (docs/benchmarks.md). Every session on the router must use the same setting, gateways
@@ -112,6 +123,7 @@ impl Default for BusConfig {
             mode: BusMode::default(),
             host: default_host(),
             port: 0,
+            insecure: false,
             low_latency: default_low_latency(),
         }
     }
@@ -270,6 +282,67 @@ impl Default for PlantSection {
         PlantSection {
             barrier: true,
             restart: Restart::default(),
+        }
+    }
+}
+
+/// A host of a swarm that spans machines: its name and where its router listens.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Host {
+    /// 1-64 letters, digits, '-', '_' or '.'.
+    pub name: String,
+    /// The address its router listens on and the others link to (an IP address).
+    pub address: std::net::IpAddr,
+    /// Its router's TCP port.
+    pub port: u16,
+}
+
+impl Host {
+    /// Its router's zenoh endpoint.
+    pub fn endpoint(&self) -> String {
+        match self.address {
+            std::net::IpAddr::V4(a) => format!("tcp/{a}:{}", self.port),
+            std::net::IpAddr::V6(a) => format!("tcp/[{a}]:{}", self.port),
+        }
+    }
+}
+
+/// Which host runs which node; a node not named runs on the first host.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Placement {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub site: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub controller: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shadows: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recorder: Option<String>,
+    /// Zones one by one or in ranges: `{ "0-2" = "floor-1", "5" = "floor-2" }`.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub zones: BTreeMap<String, String>,
+}
+
+impl Placement {
+    fn is_empty(&self) -> bool {
+        *self == Placement::default()
+    }
+
+    /// The zones a `zones` key names (`"3"` or `"0-2"`).
+    fn zone_range(key: &str) -> Option<std::ops::RangeInclusive<u32>> {
+        match key.split_once('-') {
+            Some((a, b)) => {
+                let (a, b) = (a.trim().parse().ok()?, b.trim().parse().ok()?);
+                (a <= b).then_some(a..=b)
+            }
+            None => {
+                let z = key.trim().parse().ok()?;
+                Some(z..=z)
+            }
         }
     }
 }
@@ -734,6 +807,7 @@ impl SwarmFile {
                 t.actuation_ms
             );
         }
+        self.validate_hosts()?;
         if self.bus.host != "127.0.0.1" && self.bus.host != "localhost" && self.bus.host != "::1" {
             bail!(
                 "bus.host: {:?}: the launcher starts its router on loopback only",
@@ -741,6 +815,136 @@ impl SwarmFile {
             );
         }
         Ok(())
+    }
+
+    fn validate_hosts(&self) -> Result<()> {
+        let p = &self.placement;
+        if self.hosts.is_empty() {
+            if !p.is_empty() {
+                bail!(
+                    "placement is set but there are no [[hosts]]: name the hosts, or leave placement out"
+                );
+            }
+            return Ok(());
+        }
+        if self.run_id.is_none() {
+            bail!(
+                "run_id: a swarm across hosts needs a run id every host shares; set run_id = \"...\" in the file"
+            );
+        }
+        if self.bus.mode == BusMode::Mesh {
+            bail!(
+                "bus.mode: a swarm across hosts runs on routers (one a host); set mode = \"router\""
+            );
+        }
+        let mut names = std::collections::BTreeSet::new();
+        let mut endpoints = std::collections::BTreeSet::new();
+        for (i, host) in self.hosts.iter().enumerate() {
+            if !vavswarm_proto::keys::valid_chunk(&host.name) {
+                bail!(
+                    "hosts[{i}].name: {:?} must be 1-64 letters, digits, '-', '_' or '.'",
+                    host.name
+                );
+            }
+            if !names.insert(host.name.as_str()) {
+                bail!("hosts[{i}].name: two hosts are named {:?}", host.name);
+            }
+            if host.port == 0 {
+                bail!(
+                    "hosts[{i}].port: give the port its router listens on (the others link to it)"
+                );
+            }
+            if !endpoints.insert(host.endpoint()) {
+                bail!(
+                    "hosts[{i}]: {} is another host's address and port too",
+                    host.endpoint()
+                );
+            }
+            if !host.address.is_loopback() && !self.bus.insecure {
+                bail!(
+                    "hosts[{i}].address: {} is not loopback, and the links between hosts would be plain TCP: set bus.insecure = true to accept that in so many words",
+                    host.address
+                );
+            }
+        }
+        let known = |at: &str, name: &Option<String>| -> Result<()> {
+            match name {
+                Some(n) if !names.contains(n.as_str()) => bail!(
+                    "placement.{at}: {n:?} is not one of the hosts ({})",
+                    names.iter().copied().collect::<Vec<_>>().join(", ")
+                ),
+                _ => Ok(()),
+            }
+        };
+        known("plant", &p.plant)?;
+        known("site", &p.site)?;
+        known("controller", &p.controller)?;
+        known("shadows", &p.shadows)?;
+        known("recorder", &p.recorder)?;
+        let mut placed = vec![None; self.zones.count as usize];
+        for (key, host) in &p.zones {
+            known(&format!("zones.{key:?}"), &Some(host.clone()))?;
+            let Some(range) = Placement::zone_range(key) else {
+                bail!(
+                    "placement.zones: {key:?} is not a zone (\"3\") or a range of zones (\"0-2\")"
+                );
+            };
+            for z in range {
+                let Some(slot) = placed.get_mut(z as usize) else {
+                    bail!(
+                        "placement.zones: {key:?} names zone {z}, but zones.count = {}",
+                        self.zones.count
+                    );
+                };
+                if slot.replace(key).is_some() {
+                    bail!("placement.zones: zone {z} is placed twice ({key:?})");
+                }
+            }
+        }
+        // The coordinator writes the verdict from the plant's and the recorder's reports.
+        let first = &self.hosts[0];
+        for role in [self.stepper(), Role::Recorder] {
+            if self.host_of(&role) != Some(first) {
+                bail!(
+                    "placement.{}: the {} runs on the first host ({:?}, where `vavswarm launch` runs and writes the verdict)",
+                    role.name(),
+                    role.name(),
+                    first.name
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// The host that runs `role` (`None` in a one-host swarm).
+    pub fn host_of(&self, role: &Role) -> Option<&Host> {
+        let first = self.hosts.first()?;
+        let p = &self.placement;
+        let name = match role {
+            Role::Plant => p.plant.as_ref(),
+            Role::Site => p.site.as_ref(),
+            Role::Controller => p.controller.as_ref(),
+            Role::Shadows => p.shadows.as_ref(),
+            Role::Recorder => p.recorder.as_ref(),
+            Role::Zone(z) => p.zones.iter().find_map(|(key, host)| {
+                Placement::zone_range(key)
+                    .is_some_and(|r| r.contains(z))
+                    .then_some(host)
+            }),
+        };
+        Some(
+            name.and_then(|n| self.hosts.iter().find(|h| &h.name == n))
+                .unwrap_or(first),
+        )
+    }
+
+    /// A node's name, with its host where the swarm has hosts (for messages).
+    pub fn node_label(&self, node: &str) -> String {
+        let role = self.roles().into_iter().find(|r| r.name() == node);
+        match role.as_ref().and_then(|r| self.host_of(r)) {
+            Some(host) => format!("{node} (on host {}, {})", host.name, host.address),
+            None => node.to_string(),
+        }
     }
 
     /// Whether the zones are field devices (and a site node paces the steps).

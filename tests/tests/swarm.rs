@@ -895,3 +895,95 @@ fn shadow_controllers_log_their_commands_and_never_change_a_zone() {
         "{shadows_json}"
     );
 }
+
+/// A free TCP port on `address`.
+fn free_port(address: &str) -> u16 {
+    std::net::TcpListener::bind((address, 0))
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+#[test]
+fn a_swarm_across_two_hosts_records_what_one_host_does() {
+    let dir = tempfile::tempdir().unwrap();
+    // Two hosts on loopback addresses of their own: the coordinator with the plant, the
+    // recorder and half the zones; the other with the controller and zones 3-5, each host's
+    // nodes on its own router, the routers linked.
+    let (pa, pb) = (free_port("127.0.0.1"), free_port("127.0.0.2"));
+    let hosts = format!(
+        "[[hosts]]\nname = \"a\"\naddress = \"127.0.0.1\"\nport = {pa}\n\
+         [[hosts]]\nname = \"b\"\naddress = \"127.0.0.2\"\nport = {pb}\n\
+         [placement]\ncontroller = \"b\"\nzones = {{ \"3-5\" = \"b\" }}\n"
+    );
+    let swarm = swarm_file(dir.path(), "two-hosts", "run_id = \"two-hosts-1\"", &hosts);
+    let one_host = swarm_file(dir.path(), "one-host", "", "");
+    let (expected, _) = undisturbed(dir.path(), &one_host);
+    let joined = vavswarm()
+        .args(["join", "--quiet", "--host", "b", "--out"])
+        .arg(dir.path().join("b"))
+        .arg(&swarm)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let out = dir.path().join("a");
+    let (output, report) = finished(launch(&swarm, &out).spawn().unwrap());
+    let joined = joined.wait_with_output().unwrap();
+    assert!(
+        output.status.success() && report["completed"] == true,
+        "{report}\n{}",
+        vavswarm_tests::log_tails(&out)
+    );
+    assert!(
+        joined.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&joined.stderr),
+        vavswarm_tests::log_tails(&dir.path().join("b"))
+    );
+    // Each host ran its own nodes.
+    for (host, node) in [
+        ("a", "plant"),
+        ("a", "zone-0"),
+        ("b", "controller"),
+        ("b", "zone-5"),
+    ] {
+        assert!(
+            dir.path()
+                .join(host)
+                .join("logs")
+                .join(format!("{node}.log"))
+                .is_file(),
+            "{node} ran on host {host}"
+        );
+    }
+    assert!(!dir.path().join("a/logs/controller.log").exists());
+    let got = std::fs::read_to_string(out.join("steps.csv")).unwrap();
+    if let Some(diff) = vavswarm_tests::csv_difference(&got, &expected) {
+        panic!("two hosts' records differ from one process's: {diff}");
+    }
+}
+
+#[test]
+fn a_host_that_never_joins_is_named_with_its_nodes() {
+    let dir = tempfile::tempdir().unwrap();
+    let (pa, pb) = (free_port("127.0.0.1"), free_port("127.0.0.2"));
+    let hosts = format!(
+        "[[hosts]]\nname = \"a\"\naddress = \"127.0.0.1\"\nport = {pa}\n\
+         [[hosts]]\nname = \"floor-2\"\naddress = \"127.0.0.2\"\nport = {pb}\n\
+         [placement]\nzones = {{ \"4-5\" = \"floor-2\" }}\n[timeouts]\nstartup_s = 3\n"
+    );
+    let swarm = swarm_file(dir.path(), "absent", "run_id = \"absent-1\"", &hosts);
+    let out = dir.path().join("a");
+    let (output, report) = finished(launch(&swarm, &out).spawn().unwrap());
+    assert!(!output.status.success());
+    assert_eq!(report["completed"], false);
+    let log = std::fs::read_to_string(out.join("logs/plant.log")).unwrap();
+    assert!(
+        log.contains("zone-4 (on host floor-2, 127.0.0.2)")
+            && log.contains("zone-5 (on host floor-2, 127.0.0.2)")
+            && !log.contains("zone-3 ("),
+        "{log}"
+    );
+}

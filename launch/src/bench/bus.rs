@@ -437,6 +437,7 @@ fn measure(bus_mode: BusMode, zones: u32, hops: u64, rounds: u64, logs: &Path) -
         &echoes.names(),
         Duration::from_secs(30),
         &mut crate::nodes::Presence::default(),
+        &|n| n.to_string(),
     )?;
     let mut plant = Plant {
         bus: plant_bus,

@@ -85,10 +85,38 @@ fn base_config(mode: &str, low_latency: bool) -> Result<zenoh::Config> {
 /// Starts a zenoh router listening on `endpoint` (e.g. `tcp/127.0.0.1:7447`), with or
 /// without the low-latency transport (see `BusConfig::low_latency`).
 pub fn start_router(endpoint: &str, low_latency: bool) -> Result<zenoh::Session> {
+    start_linked_router(endpoint, &[], low_latency)
+}
+
+/// Starts a zenoh router listening on `endpoint` and linked to the routers at `links` (a
+/// host of a swarm across hosts, to the coordinator's); it dials them again whenever a link
+/// drops.
+pub fn start_linked_router(
+    endpoint: &str,
+    links: &[String],
+    low_latency: bool,
+) -> Result<zenoh::Session> {
     let mut config = base_config("router", low_latency)?;
     config
-        .insert_json5("listen/endpoints", &format!("[\"{endpoint}\"]"))
+        .insert_json5("listen/endpoints", &serde_json::to_string(&[endpoint])?)
         .map_err(|e| anyhow!("zenoh listen endpoint {endpoint}: {e}"))?;
+    if !links.is_empty() {
+        for (key, value) in [
+            ("connect/endpoints", serde_json::to_string(links)?),
+            (
+                "connect/retry",
+                "{ period_init_ms: 100, period_max_ms: 2000, period_increase_factor: 2 }"
+                    .to_string(),
+            ),
+            // Go on while the coordinator is not up yet, or away: the router dials again.
+            ("connect/exit_on_failure", "false".to_string()),
+            ("connect/timeout_ms", "-1".to_string()),
+        ] {
+            config
+                .insert_json5(key, &value)
+                .map_err(|e| anyhow!("zenoh config {key}: {e}"))?;
+        }
+    }
     zenoh::open(config)
         .wait()
         .map_err(|e| anyhow!("cannot start the zenoh router on {endpoint}: {e}"))

@@ -321,12 +321,14 @@ impl Presence {
 }
 
 /// Waits until every node in `expected` has declared itself alive, keeping track of who is
-/// there in `presence`; names the missing ones when `timeout` passes.
+/// there in `presence`; names the missing ones when `timeout` passes, as `label` puts them
+/// (with their host, in a swarm across hosts).
 pub fn wait_for_nodes(
     events: &Receiver<Incoming>,
     expected: &[String],
     timeout: Duration,
     presence: &mut Presence,
+    label: &dyn Fn(&str) -> String,
 ) -> Result<()> {
     let deadline = Instant::now() + timeout;
     loop {
@@ -343,7 +345,7 @@ pub fn wait_for_nodes(
                 presence.update(&event);
             }
             Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => {
-                let mut missing = missing;
+                let mut missing: Vec<String> = missing.into_iter().map(label).collect();
                 missing.sort_unstable();
                 bail!(
                     "these nodes did not come alive within {:.0} s: {} (see their logs in the run folder)",
@@ -416,9 +418,15 @@ mod tests {
         })
         .unwrap();
         let mut presence = Presence::default();
-        let err = wait_for_nodes(&rx, &expected, Duration::from_millis(50), &mut presence)
-            .unwrap_err()
-            .to_string();
+        let err = wait_for_nodes(
+            &rx,
+            &expected,
+            Duration::from_millis(50),
+            &mut presence,
+            &|n| n.to_string(),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(
             err.contains("controller, zone-0") && !err.contains("zone-1"),
             "{err}"
@@ -438,8 +446,14 @@ mod tests {
             alive: true,
         })
         .unwrap();
-        wait_for_nodes(&rx, &expected, Duration::from_millis(50), &mut presence)
-            .unwrap_or_else(|e| panic!("{e}"));
+        wait_for_nodes(
+            &rx,
+            &expected,
+            Duration::from_millis(50),
+            &mut presence,
+            &|n| n.to_string(),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
         assert!(presence.alive("controller") && presence.alive("stranger"));
     }
 }

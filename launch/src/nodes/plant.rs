@@ -484,6 +484,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
         &swarm.expected_nodes(),
         swarm.timeouts.startup(),
         &mut presence,
+        &|node| swarm.node_label(node),
     )?;
 
     let total_steps =

@@ -458,6 +458,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
         &swarm.expected_nodes(),
         swarm.timeouts.startup(),
         &mut presence,
+        &|node| swarm.node_label(node),
     )?;
     let mut driver = SiteDriver {
         gateway,
