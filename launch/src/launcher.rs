@@ -700,14 +700,22 @@ fn report(
     let e = &summary["kpis"]["episodes"][0];
     let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
     println!("steps recorded                      {}", e["steps"]);
-    println!(
-        "HVAC electricity                    {} MJ ({:.2} kWh/m2; heating {:.0}, cooling {:.0}, fans {:.0} MJ)",
-        crate::output::thousands(f(&e["energy"]["hvac_mj"])),
-        f(&e["energy"]["hvac_kwh_per_m2"]),
-        f(&e["energy"]["heating_mj"]),
-        f(&e["energy"]["cooling_mj"]),
-        f(&e["energy"]["fan_mj"])
-    );
+    // A figure the run could not know (no meter, no split) is `null`: said so, not a number.
+    let mj = |v: &serde_json::Value| {
+        v.as_f64()
+            .map_or("unknown".to_string(), |x| format!("{x:.0}"))
+    };
+    match e["energy"]["hvac_mj"].as_f64() {
+        Some(hvac) => println!(
+            "HVAC electricity                    {} MJ ({:.2} kWh/m2; heating {}, cooling {}, fans {} MJ)",
+            crate::output::thousands(hvac),
+            f(&e["energy"]["hvac_kwh_per_m2"]),
+            mj(&e["energy"]["heating_mj"]),
+            mj(&e["energy"]["cooling_mj"]),
+            mj(&e["energy"]["fan_mj"])
+        ),
+        None => println!("HVAC electricity                    unknown (no energy meter)"),
+    }
     if let Some(saving) = saving_pct {
         println!("saving vs the baseline              {saving:.2} %");
     }
