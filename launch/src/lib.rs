@@ -11,6 +11,8 @@
 //! - [`swarm`]: the swarm file; [`controllers`]: the controller kinds and their one factory.
 //! - [`simulate`], [`heat_transfer`], [`train`], [`compare`]: the experiment commands;
 //!   [`bench`]: the benchmarks.
+//! - [`security`]: TLS with mutual authentication, access control by role and user/password
+//!   authentication, for swarms that span hosts (`vavswarm certs`).
 
 pub mod bench;
 pub mod bus;
@@ -25,6 +27,7 @@ pub mod journal;
 pub mod launcher;
 pub mod nodes;
 pub mod output;
+pub mod security;
 pub mod simulate;
 pub mod step;
 pub mod steps_csv;
