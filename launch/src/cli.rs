@@ -52,12 +52,18 @@ enum Command {
     /// time, as one BACnet/IP or Modbus TCP field device per zone (and a site device): run the
     /// same swarm file against it, hardware-in-the-loop without hardware.
     Emulate(emulate::EmulateArgs),
+    /// Make a development CA and per-host, per-role TLS certificates for a swarm across hosts
+    /// (see docs/multi-machine.md to use your own PKI instead).
+    Certs(crate::security::certs::CertsArgs),
     /// One node of a swarm (started by `vavswarm launch`; see docs/swarm.md to run one by hand).
     #[command(hide = true)]
     Node(nodes::NodeArgs),
     /// One answering process of `vavswarm bench bus` (started by it).
     #[command(hide = true)]
     BusEcho(bench::bus::EchoArgs),
+    /// One zenoh session with the security settings its flags name (for the namespace tests).
+    #[command(hide = true)]
+    ZenohProbe(crate::security::probe::ProbeArgs),
 }
 
 #[derive(Args, Clone)]
@@ -241,5 +247,7 @@ fn run(command: Command, verbose: u8) -> Result<()> {
         }
         Command::Node(args) => nodes::run(args),
         Command::BusEcho(args) => bench::bus::echo(args),
+        Command::Certs(args) => crate::security::certs::run(args),
+        Command::ZenohProbe(args) => crate::security::probe::run(args),
     }
 }
