@@ -1,5 +1,9 @@
 //! Shared helpers for the integration tests: the engine (provisioned on first use, like any
-//! user's), short scenarios, fixtures, and the `vavswarm` binary.
+//! user's), short scenarios, fixtures, and the `vavswarm` binary; network namespaces as hosts
+//! ([`netns`]) and a delaying TCP proxy between them ([`proxy`]).
+
+pub mod netns;
+pub mod proxy;
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -94,6 +98,11 @@ where
 
 /// The `vavswarm` binary of this workspace (built by `cargo test --workspace`).
 pub fn vavswarm() -> std::process::Command {
+    std::process::Command::new(vavswarm_exe())
+}
+
+/// The path of the `vavswarm` binary (to run it inside a network namespace).
+pub fn vavswarm_exe() -> PathBuf {
     // Test executables live in <target>/<profile>/deps; the binaries one folder up.
     let exe = std::env::current_exe()
         .expect("the test executable's path")
@@ -106,7 +115,7 @@ pub fn vavswarm() -> std::process::Command {
         "{} is missing: run `cargo test --workspace`",
         exe.display()
     );
-    std::process::Command::new(exe)
+    exe
 }
 
 /// The pids of the processes whose command line holds every one of `parts`.
