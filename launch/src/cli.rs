@@ -63,7 +63,7 @@ enum Command {
     BusEcho(bench::bus::EchoArgs),
     /// One zenoh session with the security settings its flags name (for the namespace tests).
     #[command(hide = true)]
-    ZenohProbe(crate::security::probe::ProbeArgs),
+    ZenohProbe(Box<crate::security::probe::ProbeArgs>),
 }
 
 #[derive(Args, Clone)]
@@ -248,6 +248,6 @@ fn run(command: Command, verbose: u8) -> Result<()> {
         Command::Node(args) => nodes::run(args),
         Command::BusEcho(args) => bench::bus::echo(args),
         Command::Certs(args) => crate::security::certs::run(args),
-        Command::ZenohProbe(args) => crate::security::probe::run(args),
+        Command::ZenohProbe(args) => crate::security::probe::run(*args),
     }
 }
