@@ -39,6 +39,7 @@ mod kpi;
 mod learn;
 mod maddpg;
 mod mpc;
+mod optimal_start;
 mod pid;
 mod recorder;
 mod reward;
@@ -68,6 +69,7 @@ pub use mpc::{
     IdentificationReport, MODEL_FILE as MPC_MODEL_FILE, MpcConfig, MpcController, MpcError,
     MpcStats, PredictionErrors, ThermalModel,
 };
+pub use optimal_start::{OptimalStartConfig, OptimalStartController};
 pub use pid::{PidConfig, PidController, PidStats};
 pub use recorder::{KpiConfig, KpiSummary, Kpis, saving_pct};
 pub use reward::{ComfortLoss, RecordReward, RewardConfig, RewardTerms};

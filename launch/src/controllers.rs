@@ -17,8 +17,8 @@ use anyhow::{Context, Result, anyhow};
 use serde::{Deserialize, Serialize};
 use vavswarm_agents::{
     BuildingSchedule, Controller, DqnConfig, DqnController, MaddpgConfig, MaddpgController,
-    MpcConfig, MpcController, PidConfig, PidController, RewardConfig, ScheduleController,
-    dqn_checkpoint, maddpg_checkpoint,
+    MpcConfig, MpcController, OptimalStartConfig, OptimalStartController, PidConfig, PidController,
+    RewardConfig, ScheduleController, dqn_checkpoint, maddpg_checkpoint,
 };
 
 /// A controller and its settings.
@@ -31,6 +31,10 @@ pub enum ControllerSpec {
     /// One PID loop per zone on the comfort margin, its output time-proportioned into the
     /// comfort policy.
     Pid(PidConfig),
+    /// Occupancy scheduling with optimal start (ASHRAE Guideline 36's manner): each zone's
+    /// comfort policy started as late as its learned warm-up or cool-down rate allows.
+    #[serde(rename = "optimal-start")]
+    OptimalStart(OptimalStartConfig),
     /// A thermal model identified from the bus and a search over the joint ON/OFF action.
     Mpc(MpcConfig),
     /// The paper's MADDPG: one actor per zone, a centralised critic per zone.
@@ -48,7 +52,15 @@ impl Default for ControllerSpec {
 }
 
 /// The kinds, as a swarm file names them.
-pub const KINDS: &[&str] = &["schedule", "pid", "mpc", "maddpg", "dqn", "none"];
+pub const KINDS: &[&str] = &[
+    "schedule",
+    "optimal-start",
+    "pid",
+    "mpc",
+    "maddpg",
+    "dqn",
+    "none",
+];
 
 impl ControllerSpec {
     /// The kind's name in a swarm file.
@@ -56,6 +68,7 @@ impl ControllerSpec {
         match self {
             ControllerSpec::Schedule(_) => "schedule",
             ControllerSpec::Pid(_) => "pid",
+            ControllerSpec::OptimalStart(_) => "optimal-start",
             ControllerSpec::Mpc(_) => "mpc",
             ControllerSpec::Maddpg(_) => "maddpg",
             ControllerSpec::Dqn(_) => "dqn",
@@ -68,6 +81,7 @@ impl ControllerSpec {
         Ok(match kind {
             "schedule" => ControllerSpec::default(),
             "pid" => ControllerSpec::Pid(PidConfig::default()),
+            "optimal-start" => ControllerSpec::OptimalStart(OptimalStartConfig::default()),
             "mpc" => ControllerSpec::Mpc(MpcConfig::default()),
             "maddpg" => ControllerSpec::Maddpg(MaddpgConfig::default()),
             "dqn" => ControllerSpec::Dqn(DqnConfig::default()),
@@ -89,6 +103,9 @@ impl ControllerSpec {
             ControllerSpec::Schedule(schedule) => Box::new(ScheduleController::new(*schedule)),
             ControllerSpec::Pid(config) => {
                 Box::new(PidController::new(config.clone()).map_err(|e| anyhow!(e))?)
+            }
+            ControllerSpec::OptimalStart(config) => {
+                Box::new(OptimalStartController::new(config.clone()).map_err(|e| anyhow!(e))?)
             }
             ControllerSpec::Mpc(config) => Box::new(match checkpoint {
                 Some(dir) => {
@@ -201,6 +218,7 @@ impl ControllerSpec {
                 zones_match(c.zones)?;
                 c.validate().map_err(|e| anyhow!("{at}: {e}"))?;
             }
+            ControllerSpec::OptimalStart(c) => c.validate().map_err(|e| anyhow!("{at}: {e}"))?,
             ControllerSpec::Mpc(c) => {
                 zones_match(c.zones)?;
                 c.validate().map_err(|e| anyhow!("{at}: {e}"))?;
@@ -274,7 +292,7 @@ mod tests {
         }
         let err = ControllerSpec::of_kind("dqn9").unwrap_err().to_string();
         assert!(
-            err.contains("schedule, pid, mpc, maddpg, dqn, none"),
+            err.contains("schedule, optimal-start, pid, mpc, maddpg, dqn, none"),
             "{err}"
         );
     }
