@@ -230,9 +230,9 @@ impl StepHandler for Pacer {
     }
 }
 
-fn sort_of(device: &Device, kind: DeviceSort, instance: u32) -> ServedDevice {
+fn served(device: &Device, state: &Emulated, kind: DeviceSort, instance: u32) -> ServedDevice {
     ServedDevice {
-        state: Emulated::default(),
+        state: state.clone(),
         config: device.config().clone(),
         served: Served::Bacnet(None),
         kind,
@@ -275,14 +275,15 @@ impl Emulator {
             .map(|_| EmulatedSite::new(SiteInit::default()));
         let mut devices = Vec::new();
         for (i, (device, zone)) in swarm.zones.devices.iter().zip(&zones).enumerate() {
-            let mut served = sort_of(device, DeviceSort::Zone, 1000 + i as u32);
-            served.state = zone.device().clone();
-            devices.push(served);
+            devices.push(served(
+                device,
+                zone.device(),
+                DeviceSort::Zone,
+                1000 + i as u32,
+            ));
         }
         if let (Some(device), Some(site)) = (&swarm.site.device, &site) {
-            let mut served = sort_of(device, DeviceSort::Site, 999);
-            served.state = site.device().clone();
-            devices.push(served);
+            devices.push(served(device, site.device(), DeviceSort::Site, 999));
         }
         rt.block_on(async {
             for d in &mut devices {
@@ -480,28 +481,6 @@ pub fn write_point_maps(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Free loopback ports, UDP (BACnet) or TCP (Modbus), held together so they differ.
-fn free_ports(count: usize, udp: bool) -> Result<Vec<u16>> {
-    let mut udp_held = Vec::new();
-    let mut tcp_held = Vec::new();
-    let mut ports = Vec::new();
-    for _ in 0..count {
-        let port = if udp {
-            let s = std::net::UdpSocket::bind("127.0.0.1:0")?;
-            let port = s.local_addr()?.port();
-            udp_held.push(s);
-            port
-        } else {
-            let s = std::net::TcpListener::bind("127.0.0.1:0")?;
-            let port = s.local_addr()?.port();
-            tcp_held.push(s);
-            port
-        };
-        ports.push(port);
-    }
-    Ok(ports)
-}
-
 /// A swarm file for an accelerated run against the emulator on loopback: one January day of
 /// plan A, its six zones as `protocol` ("bacnet" or "modbus") devices on free ports with the
 /// emulated devices' maps in `points` (see [`write_point_maps`]), a BACnet site device whose
@@ -514,8 +493,9 @@ pub fn loopback_swarm(
     controller: &str,
     extra: &str,
 ) -> Result<String> {
-    let zone_ports = free_ports(6, protocol == "bacnet")?;
-    let site_port = free_ports(1, true)?[0];
+    // Below the ephemeral range, as the swarm's own ports (`bus::free_listen_ports` says why).
+    let ports = crate::bus::free_listen_ports("127.0.0.1", 7)?;
+    let (site_port, zone_ports) = (ports[0], &ports[1..]);
     let map = |file: &str| points.join(file).display().to_string();
     let mut text = format!(
         "name = \"{name}\"\n\

@@ -23,11 +23,11 @@ pub struct PlantReport {
     pub zones: Vec<ZoneInfo>,
     /// EnergyPlus's own total of the HVAC electricity (a site's: its meter's), J; null when
     /// unknown (a site without a meter).
-    #[serde(deserialize_with = "nan_if_null")]
+    #[serde(deserialize_with = "vavswarm_plant::energyplus::nan_if_null")]
     pub hvac_energy_j: f64,
     /// The sum of the records' HVAC electricity, in step order, J: what the recorder's total
     /// must equal to the bit when it holds every record (null when unknown).
-    #[serde(deserialize_with = "nan_if_null")]
+    #[serde(deserialize_with = "vavswarm_plant::energyplus::nan_if_null")]
     pub records_energy_j: f64,
     /// Zone-steps whose actuation did not come (previous set points held).
     pub missed_zone_steps: u64,
@@ -47,11 +47,6 @@ pub struct PlantReport {
     pub barrier_wait_p50_us: f64,
     pub barrier_wait_p99_us: f64,
     pub seconds: f64,
-}
-
-/// A number written as null (serde_json's NaN) read back as NaN.
-fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-    Ok(<Option<f64> as serde::Deserialize>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// The episode a launch runs (one per launch).

@@ -230,3 +230,32 @@ pub fn csv_difference(got: &str, expected: &str) -> Option<String> {
         e.get(at).unwrap_or(&"(none)"),
     ))
 }
+
+/// The HVAC electricity (MJ) of `begin`..`end` (MM-DD) through the plant alone, our schedule
+/// written through the actuators (what a swarm's schedule controller does), in a process of its
+/// own: EnergyPlus runs in one process are bit-exact, runs side by side in one process are not.
+pub fn schedule_alone_mj(begin: &str, end: &str) -> f64 {
+    let dir = tempfile::tempdir().unwrap();
+    let output = vavswarm()
+        .args([
+            "simulate",
+            "--control",
+            "schedule",
+            "--begin",
+            begin,
+            "--end",
+            end,
+            "--json",
+            "--out",
+        ])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    report["energy_mj"]["hvac"].as_f64().unwrap()
+}

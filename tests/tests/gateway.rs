@@ -104,34 +104,6 @@ fn read_json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&text).unwrap()
 }
 
-/// The same day, plant alone under our schedule through the actuators (what the simulated
-/// swarm uses to the bit, tests/swarm.rs), MJ.
-fn simulated_mj() -> f64 {
-    let dir = tempfile::tempdir().unwrap();
-    let output = vavswarm()
-        .args([
-            "simulate",
-            "--control",
-            "schedule",
-            "--begin",
-            "01-04",
-            "--end",
-            "01-04",
-            "--json",
-            "--out",
-        ])
-        .arg(dir.path())
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
-    report["energy_mj"]["hvac"].as_f64().unwrap()
-}
-
 /// Every command slot of the zone devices' set points, read back over BACnet.
 fn held_slots(swarm: &SwarmFile) -> Vec<String> {
     let rt = tokio::runtime::Builder::new_current_thread()
@@ -215,7 +187,7 @@ fn a_day_through_bacnet_gateways_uses_the_energy_of_the_simulated_swarm() {
         (recorded_mj - emulated_mj).abs() <= 1e-9 * emulated_mj,
         "the meter's steps sum to {recorded_mj} MJ, the emulator used {emulated_mj} MJ"
     );
-    let simulated = simulated_mj();
+    let simulated = vavswarm_tests::schedule_alone_mj("01-04", "01-04");
     eprintln!(
         "through the gateways {recorded_mj} MJ, the simulated swarm {simulated} MJ ({:+.4} %)",
         100.0 * (recorded_mj - simulated) / simulated

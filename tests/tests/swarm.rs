@@ -53,36 +53,11 @@ fn kpi_energy_mj(report: &serde_json::Value) -> f64 {
         .unwrap_or_else(|| panic!("no energy in {report}"))
 }
 
-/// The plant alone, our schedule through the actuators (what the swarm's controller does), in
-/// a process of its own: EnergyPlus runs in one process are bit-exact, runs side by side in one
-/// process are not (see the plant tests).
+/// The plant alone over the two days, our schedule through the actuators, once per process
+/// (`vavswarm_tests::schedule_alone_mj`).
 fn plant_alone_mj() -> f64 {
     static ALONE: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
-    *ALONE.get_or_init(|| {
-        let dir = tempfile::tempdir().unwrap();
-        let output = vavswarm()
-            .args([
-                "simulate",
-                "--control",
-                "schedule",
-                "--begin",
-                "01-04",
-                "--end",
-                "01-05",
-                "--json",
-                "--out",
-            ])
-            .arg(dir.path())
-            .output()
-            .unwrap();
-        assert!(
-            output.status.success(),
-            "{}",
-            String::from_utf8_lossy(&output.stderr)
-        );
-        let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
-        report["energy_mj"]["hvac"].as_f64().unwrap()
-    })
+    *ALONE.get_or_init(|| vavswarm_tests::schedule_alone_mj("01-04", "01-05"))
 }
 
 fn csv_rows(out: &Path) -> u64 {
@@ -896,13 +871,9 @@ fn shadow_controllers_log_their_commands_and_never_change_a_zone() {
     );
 }
 
-/// A free TCP port on `address`.
+/// A free TCP port on `address`, below the ephemeral range (as the launcher picks its own).
 fn free_port(address: &str) -> u16 {
-    std::net::TcpListener::bind((address, 0))
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
+    vavswarm::bus::free_listen_ports(address, 1).unwrap()[0]
 }
 
 #[test]

@@ -82,11 +82,6 @@ impl FieldZone {
         })
     }
 
-    /// When the next poll is due.
-    pub fn due(&self) -> Instant {
-        self.next_poll
-    }
-
     /// Polls the device, toggles the heartbeat, retries a write that did not go through, and
     /// publishes what it read (or that it is offline).
     pub fn poll(&mut self, bus: &Bus) -> Result<()> {

@@ -320,6 +320,20 @@ impl Presence {
     }
 }
 
+/// The stepper's start-up wait: every other node of `swarm` alive within `timeouts.startup_s`,
+/// a missing one named with its host; returns who is there.
+pub fn wait_for_swarm(events: &Receiver<Incoming>, swarm: &SwarmFile) -> Result<Presence> {
+    let mut presence = Presence::default();
+    wait_for_nodes(
+        events,
+        &swarm.expected_nodes(),
+        swarm.timeouts.startup(),
+        &mut presence,
+        &|node| swarm.node_label(node),
+    )?;
+    Ok(presence)
+}
+
 /// Waits until every node in `expected` has declared itself alive, keeping track of who is
 /// there in `presence`; names the missing ones when `timeout` passes, as `label` puts them
 /// (with their host, in a swarm across hosts).

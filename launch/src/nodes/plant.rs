@@ -25,7 +25,7 @@ use vavswarm_proto::v1::*;
 
 use crate::bus::{Bus, Incoming};
 use crate::journal::Journal;
-use crate::nodes::{Presence, PresenceChange, Role, wait_for_nodes};
+use crate::nodes::{Presence, PresenceChange, Role};
 use crate::step::{EPISODE, PlantLedger, PlantReport, site_message, step_messages};
 use crate::swarm::{SwarmFile, Waits};
 
@@ -478,14 +478,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
 
     let engine = Engine::find_or_provision()?;
     let prepared = swarm.scenario.prepare(&engine)?;
-    let mut presence = Presence::default();
-    wait_for_nodes(
-        &events,
-        &swarm.expected_nodes(),
-        swarm.timeouts.startup(),
-        &mut presence,
-        &|node| swarm.node_label(node),
-    )?;
+    let presence = super::wait_for_swarm(&events, swarm)?;
 
     let total_steps =
         u64::from(swarm.scenario.run_period.days()) * 24 * u64::from(swarm.scenario.steps_per_hour);

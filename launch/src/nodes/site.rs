@@ -29,8 +29,8 @@ use vavswarm_proto::Topic;
 use vavswarm_proto::v1::{OutdoorSource, ZoneReading as WireReading};
 
 use crate::bus::Incoming;
+use crate::nodes::Role;
 use crate::nodes::plant::PlantNode;
-use crate::nodes::{Presence, Role, wait_for_nodes};
 use crate::swarm::{ClockSource, SwarmFile, Weekday};
 
 /// How often the site device is polled while a step waits to begin.
@@ -452,14 +452,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
     };
     let weather = WeatherHours::load(&swarm.scenario.location, &run_dir.join("weather"))?;
     let zones = swarm.zones.count as usize;
-    let mut presence = Presence::default();
-    wait_for_nodes(
-        &events,
-        &swarm.expected_nodes(),
-        swarm.timeouts.startup(),
-        &mut presence,
-        &|node| swarm.node_label(node),
-    )?;
+    let presence = super::wait_for_swarm(&events, swarm)?;
     let mut driver = SiteDriver {
         gateway,
         rt,

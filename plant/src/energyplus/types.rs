@@ -50,8 +50,8 @@ pub struct ZoneInfo {
     pub volume_m3: f64,
 }
 
-/// A number written as null (serde_json's NaN) read back as NaN.
-fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+/// A number written as null (serde_json's NaN) read back as NaN (`deserialize_with`).
+pub fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
     Ok(<Option<f64> as Deserialize>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
