@@ -18,6 +18,7 @@ use vavswarm_proto::v1::{EpisodeControl, Header, episode_control};
 use crate::bus::{self, Bus, Incoming, MeshPeer};
 use crate::console::shows_on_console;
 use crate::nodes::Role;
+use crate::security::Role as SecurityRole;
 use crate::step::PlantReport;
 use crate::swarm::{BusMode, Restart, SwarmFile};
 
@@ -333,7 +334,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
     }
 
     let endpoint = match &here {
-        Some(host) => host.endpoint(),
+        Some(host) => swarm.router_endpoint(host),
         None => {
             let port = if swarm.bus.port == 0 {
                 bus::free_listen_ports(&swarm.bus.host, 1)?[0]
@@ -359,18 +360,23 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         id: ids.next().unwrap_or_default(),
         endpoint: endpoint.clone(),
     };
+    let guard = router_guard(&swarm, here.as_ref(), &roles, &run_id)?;
     let session = if mesh {
         bus::start_mesh_peer(&launcher_peer, swarm.bus.low_latency)?
-    } else if joining {
-        // Linked to the coordinator's router, dialled again whenever the link drops.
-        let coordinator = swarm.hosts.first().map(|h| h.endpoint());
+    } else {
+        // A joining host's router is linked to the coordinator's, dialled again whenever the
+        // link drops.
+        let coordinator = swarm
+            .hosts
+            .first()
+            .filter(|_| joining)
+            .map(|h| swarm.router_endpoint(h));
         bus::start_linked_router(
             &endpoint,
             &Vec::from_iter(coordinator),
             swarm.bus.low_latency,
+            guard.as_ref(),
         )?
-    } else {
-        bus::start_router(&endpoint, swarm.bus.low_latency)?
     };
     // Drawn once the launcher listens, so no node is handed the launcher's own port.
     let listens = bus::mesh_nodes(&swarm.bus.host, ids.collect())?;
@@ -603,6 +609,38 @@ fn holes(run_dir: &Path) -> Vec<String> {
         ));
     }
     holes
+}
+
+/// This host's router guard when the swarm has certificates: its router certificate and the
+/// access control; every file this host's router and nodes need is checked here, so a missing
+/// one is named before anything starts.
+fn router_guard(
+    swarm: &SwarmFile,
+    here: Option<&crate::swarm::Host>,
+    roles: &[Role],
+    run_id: &str,
+) -> Result<Option<bus::RouterGuard>> {
+    let Some(host) = here else { return Ok(None) };
+    let Some(tls) = swarm.tls_files(host, SecurityRole::Router) else {
+        return Ok(None);
+    };
+    tls.check()
+        .with_context(|| format!("the router of host {} needs its certificate", host.name))?;
+    for role in roles {
+        if let Some(files) = swarm.tls_files(host, role.security_role()) {
+            files.check().with_context(|| {
+                format!(
+                    "the {} node on host {} needs its certificate",
+                    role.name(),
+                    host.name
+                )
+            })?;
+        }
+    }
+    let access = swarm
+        .identities()
+        .map(|identities| (run_id.to_string(), identities));
+    Ok(Some(bus::RouterGuard { tls, access }))
 }
 
 fn wait_for_exit(nodes: &mut [Node], timeout: Duration) {

@@ -14,6 +14,10 @@ use vavswarm_plant::scenario::Scenario;
 
 use crate::controllers::{ControllerSpec, spec_from_table};
 use crate::nodes::Role;
+use crate::security::Role as SecurityRole;
+use crate::security::acl::Identity;
+use crate::security::certs::Layout;
+use crate::security::zenoh_tls::TlsFiles;
 
 /// A whole swarm: the scenario, the bus, the nodes and their timeouts.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -50,6 +54,10 @@ pub struct SwarmFile {
     /// Which host runs which node (default: the first host).
     #[serde(default, skip_serializing_if = "Placement::is_empty")]
     pub placement: Placement,
+    /// TLS with mutual authentication and the access control by role between hosts
+    /// (`[security]`, docs/multi-machine.md).
+    #[serde(default, skip_serializing_if = "SecuritySection::is_off")]
+    pub security: SecuritySection,
     /// `true`: every node journals what it acts on, and the plant keeps each record until the
     /// recorder has written it, so a node restarted after a crash carries on with nothing lost.
     /// `false` only to measure what that costs (`vavswarm bench swarm`): a restarted node then
@@ -305,6 +313,38 @@ impl Host {
             std::net::IpAddr::V4(a) => format!("tcp/{a}:{}", self.port),
             std::net::IpAddr::V6(a) => format!("tcp/[{a}]:{}", self.port),
         }
+    }
+}
+
+/// How a swarm across hosts secures its links (`[security]`).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SecuritySection {
+    /// The folder `vavswarm certs` made, relative to the swarm file; each host needs its own
+    /// `<host>/` folder in it (the CA's certificate and one certificate and key per role).
+    /// Set: every link, between hosts and from a node to its host's router, is TLS with
+    /// mutual authentication, and nothing else is accepted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub certs: Option<PathBuf>,
+    /// With `certs`: every router allows each role what its nodes do and nothing more,
+    /// knowing each session by its certificate's common name (`<role>.<host>`). `false` to
+    /// trial TLS alone.
+    #[serde(default = "yes")]
+    pub access_control: bool,
+}
+
+impl Default for SecuritySection {
+    fn default() -> Self {
+        SecuritySection {
+            certs: None,
+            access_control: true,
+        }
+    }
+}
+
+impl SecuritySection {
+    fn is_off(&self) -> bool {
+        *self == SecuritySection::default()
     }
 }
 
@@ -751,7 +791,17 @@ impl SwarmFile {
             .with_context(|| format!("cannot read the swarm file {}", path.display()))?;
         let mut swarm: SwarmFile = toml::from_str(&text)
             .with_context(|| format!("{} is not a valid swarm file", path.display()))?;
-        swarm.resolve_registries(path.parent().unwrap_or(Path::new(".")));
+        // Absolute, so that the copy in the run folder, which every node reads, names the same
+        // files.
+        let folder = path.parent().filter(|p| !p.as_os_str().is_empty());
+        let base = std::path::absolute(folder.unwrap_or(Path::new(".")))
+            .with_context(|| format!("cannot resolve the folder of {}", path.display()))?;
+        swarm.resolve_registries(&base);
+        if let Some(certs) = &mut swarm.security.certs
+            && certs.is_relative()
+        {
+            *certs = base.join(&*certs);
+        }
         swarm
             .validate()
             .with_context(|| format!("{} is not a valid swarm file", path.display()))?;
@@ -825,7 +875,17 @@ impl SwarmFile {
                     "placement is set but there are no [[hosts]]: name the hosts, or leave placement out"
                 );
             }
+            if self.tls() {
+                bail!(
+                    "security.certs: TLS secures the links of a swarm across [[hosts]] (each host's certificates in its own folder); name the hosts, or leave [security] out on one host"
+                );
+            }
             return Ok(());
+        }
+        if self.bus.insecure && self.tls() {
+            bail!(
+                "bus.insecure: the file gives certificates (security.certs) and allows plain TCP too; keep one"
+            );
         }
         if self.run_id.is_none() {
             bail!(
@@ -860,9 +920,9 @@ impl SwarmFile {
                     host.endpoint()
                 );
             }
-            if !host.address.is_loopback() && !self.bus.insecure {
+            if !host.address.is_loopback() && !self.bus.insecure && !self.tls() {
                 bail!(
-                    "hosts[{i}].address: {} is not loopback, and the links between hosts would be plain TCP: set bus.insecure = true to accept that in so many words",
+                    "hosts[{i}].address: {} is not loopback, and the links between hosts would be plain TCP: give the certificates (security.certs, made by `vavswarm certs`), or set bus.insecure = true to accept plain TCP in so many words",
                     host.address
                 );
             }
@@ -936,6 +996,45 @@ impl SwarmFile {
             name.and_then(|n| self.hosts.iter().find(|h| &h.name == n))
                 .unwrap_or(first),
         )
+    }
+
+    /// Whether the links are TLS (`security.certs` given).
+    pub fn tls(&self) -> bool {
+        self.security.certs.is_some()
+    }
+
+    /// The endpoint `host`'s router listens on: TLS when the swarm has certificates.
+    pub fn router_endpoint(&self, host: &Host) -> String {
+        let tcp = host.endpoint();
+        match self.tls() {
+            true => tcp.replacen("tcp/", "tls/", 1),
+            false => tcp,
+        }
+    }
+
+    /// The TLS files `role` uses on `host`, when the swarm has certificates.
+    pub fn tls_files(&self, host: &Host, role: SecurityRole) -> Option<TlsFiles> {
+        let certs = self.security.certs.as_ref()?;
+        Some(TlsFiles::in_layout(&Layout::new(certs), &host.name, role))
+    }
+
+    /// Who may do what on every router, when the access control is on: each host's router,
+    /// and each node by its role on the host it is placed on.
+    pub fn identities(&self) -> Option<Vec<Identity>> {
+        if !(self.tls() && self.security.access_control) {
+            return None;
+        }
+        let mut identities: std::collections::BTreeSet<Identity> = self
+            .hosts
+            .iter()
+            .map(|h| Identity::certificate(SecurityRole::Router, &h.name))
+            .collect();
+        for role in self.roles() {
+            if let Some(host) = self.host_of(&role) {
+                identities.insert(Identity::certificate(role.security_role(), &host.name));
+            }
+        }
+        Some(identities.into_iter().collect())
     }
 
     /// A node's name, with its host where the swarm has hosts (for messages).
@@ -1227,6 +1326,57 @@ mod tests {
         assert_eq!(swarm.expected_nodes().len(), 8);
     }
 
+    const TWO_HOSTS: &str = "run_id = \"r1\"\n\
+        [[hosts]]\nname = \"ws\"\naddress = \"10.0.0.1\"\nport = 7447\n\
+        [[hosts]]\nname = \"floor1\"\naddress = \"10.0.0.2\"\nport = 7447\n\
+        [placement]\ncontroller = \"floor1\"\nzones = { \"3-5\" = \"floor1\" }\n";
+
+    #[test]
+    fn with_certificates_every_router_listens_on_tls_and_knows_each_node_by_role_and_host() {
+        let text = format!("{TWO_HOSTS}[security]\ncerts = \"/pki\"\n");
+        let swarm: SwarmFile = toml::from_str(&text).unwrap();
+        swarm.validate().unwrap();
+        let floor1 = &swarm.hosts[1];
+        assert_eq!(swarm.router_endpoint(floor1), "tls/10.0.0.2:7447");
+        let files = swarm.tls_files(floor1, SecurityRole::Zone).unwrap();
+        assert_eq!(files.certificate, Path::new("/pki/floor1/zone.pem"));
+        assert_eq!(files.root_ca, Path::new("/pki/floor1/ca.pem"));
+        let names: Vec<String> = swarm
+            .identities()
+            .unwrap()
+            .into_iter()
+            .map(|i| i.common_name.unwrap())
+            .collect();
+        for name in [
+            "router.ws",
+            "router.floor1",
+            "plant.ws",
+            "recorder.ws",
+            "zone.ws",
+            "zone.floor1",
+            "controller.floor1",
+        ] {
+            assert!(names.contains(&name.to_string()), "{name} in {names:?}");
+        }
+        // Nothing placed there, nothing allowed: no controller on ws, no plant on floor1.
+        assert!(!names.contains(&"controller.ws".to_string()));
+        assert!(!names.contains(&"plant.floor1".to_string()));
+        // Plain TCP between hosts needs insecure = true in so many words.
+        let plain: SwarmFile = toml::from_str(TWO_HOSTS).unwrap();
+        let err = format!("{:#}", plain.validate().unwrap_err());
+        assert!(
+            err.contains("hosts[0].address") && err.contains("security.certs"),
+            "{err}"
+        );
+        assert_eq!(plain.router_endpoint(&plain.hosts[0]), "tcp/10.0.0.1:7447");
+        assert!(plain.identities().is_none());
+        let tls_alone: SwarmFile = toml::from_str(&format!(
+            "{TWO_HOSTS}[security]\ncerts = \"/pki\"\naccess_control = false\n"
+        ))
+        .unwrap();
+        assert!(tls_alone.identities().is_none());
+    }
+
     #[test]
     fn bad_fields_are_named() {
         let bad = |text: &str, field: &str| {
@@ -1243,6 +1393,11 @@ mod tests {
             "timeouts.command_ms",
         );
         bad("[zones]\ncont = 6\n", "cont");
+        bad("[security]\ncerts = \"pki\"\n", "security.certs");
+        bad(
+            &format!("{TWO_HOSTS}[bus]\ninsecure = true\n[security]\ncerts = \"pki\"\n"),
+            "bus.insecure",
+        );
         bad("run_id = \"a/b\"\n", "run_id");
         bad("[zones.restart]\npolicy = \"sometimes\"\n", "sometimes");
         bad("[scenario]\nsteps_per_hour = 7\n", "steps_per_hour");

@@ -1,8 +1,10 @@
 //! Shared helpers for the integration tests: the engine (provisioned on first use, like any
 //! user's), short scenarios, fixtures, and the `vavswarm` binary; network namespaces as hosts
-//! ([`netns`]) and a delaying TCP proxy between them ([`proxy`]).
+//! ([`netns`]), a delaying TCP proxy between them ([`proxy`]) and zenoh sessions inside them
+//! ([`probe`]).
 
 pub mod netns;
+pub mod probe;
 pub mod proxy;
 
 use std::path::{Path, PathBuf};

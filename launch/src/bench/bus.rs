@@ -79,7 +79,12 @@ pub struct EchoArgs {
 /// command per zone. Each waits with the swarm nodes' own `next_event`.
 pub fn echo(args: EchoArgs) -> Result<()> {
     crate::nodes::exit_with_parent();
-    let link = Link::from_flags(args.endpoint.as_ref(), args.listen.as_ref(), &args.peer)?;
+    let link = Link::from_flags(
+        args.endpoint.as_ref(),
+        args.listen.as_ref(),
+        &args.peer,
+        None,
+    )?;
     let mut bus = link.connect(
         &args.run_id,
         transport().low_latency,
@@ -424,7 +429,7 @@ fn measure(bus_mode: BusMode, zones: u32, hops: u64, rounds: u64, logs: &Path) -
         ),
         BusMode::Router => {
             let router = bus::start_router(&first.endpoint, low_latency)?;
-            let plant = Bus::connect(&first.endpoint, &run_id, low_latency)?;
+            let plant = Bus::connect(&first.endpoint, &run_id, low_latency, None)?;
             (Some(router), plant)
         }
     };

@@ -15,6 +15,9 @@ use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;
 
+use crate::security::acl::{self, Identity};
+use crate::security::zenoh_tls::{self, TlsFiles};
+
 /// A message that arrived, decoded by the key it came on.
 #[derive(Debug, Clone)]
 pub enum Incoming {
@@ -85,16 +88,26 @@ fn base_config(mode: &str, low_latency: bool) -> Result<zenoh::Config> {
 /// Starts a zenoh router listening on `endpoint` (e.g. `tcp/127.0.0.1:7447`), with or
 /// without the low-latency transport (see `BusConfig::low_latency`).
 pub fn start_router(endpoint: &str, low_latency: bool) -> Result<zenoh::Session> {
-    start_linked_router(endpoint, &[], low_latency)
+    start_linked_router(endpoint, &[], low_latency, None)
+}
+
+/// How a router of a swarm across hosts guards its links: its host's router certificate
+/// (TLS with mutual authentication on every link, nothing else accepted) and, optionally, the
+/// access control of run `run_id` by role.
+#[derive(Debug, Clone)]
+pub struct RouterGuard {
+    pub tls: TlsFiles,
+    pub access: Option<(String, Vec<Identity>)>,
 }
 
 /// Starts a zenoh router listening on `endpoint` and linked to the routers at `links` (a
 /// host of a swarm across hosts, to the coordinator's); it dials them again whenever a link
-/// drops.
+/// drops. With a `guard`, every link is TLS and the access control is on.
 pub fn start_linked_router(
     endpoint: &str,
     links: &[String],
     low_latency: bool,
+    guard: Option<&RouterGuard>,
 ) -> Result<zenoh::Session> {
     let mut config = base_config("router", low_latency)?;
     config
@@ -115,6 +128,13 @@ pub fn start_linked_router(
             config
                 .insert_json5(key, &value)
                 .map_err(|e| anyhow!("zenoh config {key}: {e}"))?;
+        }
+    }
+    if let Some(guard) = guard {
+        zenoh_tls::listen_and_connect_tls(&mut config, &guard.tls)?;
+        zenoh_tls::tls_only(&mut config)?;
+        if let Some((run_id, identities)) = &guard.access {
+            acl::apply(&mut config, run_id, identities)?;
         }
     }
     zenoh::open(config)
@@ -287,13 +307,22 @@ pub struct Bus {
 
 impl Bus {
     /// Connects to the router at `endpoint` as a client of run `run_id`, with the router's
-    /// transport setting.
-    pub fn connect(endpoint: &str, run_id: &str, low_latency: bool) -> Result<Bus> {
+    /// transport setting, and over TLS with these files (the node's certificate) if given.
+    pub fn connect(
+        endpoint: &str,
+        run_id: &str,
+        low_latency: bool,
+        tls: Option<&TlsFiles>,
+    ) -> Result<Bus> {
         Keys::new(run_id)?; // a bad run id fails before any connection is made
         let mut config = base_config("client", low_latency)?;
         config
-            .insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]"))
+            .insert_json5("connect/endpoints", &serde_json::to_string(&[endpoint])?)
             .map_err(|e| anyhow!("zenoh connect endpoint {endpoint}: {e}"))?;
+        if let Some(files) = tls {
+            zenoh_tls::connect_tls(&mut config, files)?;
+            zenoh_tls::tls_only(&mut config)?;
+        }
         let session = zenoh::open(config)
             .wait()
             .map_err(|e| anyhow!("cannot reach the swarm's zenoh router at {endpoint}: {e}"))?;

@@ -20,6 +20,7 @@ use clap::{Args, ValueEnum};
 use vavswarm_plant::energyplus::handoff::{SPIN, spin_turn};
 
 use crate::bus::{Bus, Incoming, MeshPeer};
+use crate::security::zenoh_tls::TlsFiles;
 use crate::swarm::SwarmFile;
 
 /// The kinds of node process (`vavswarm node <kind>`).
@@ -57,6 +58,19 @@ impl Role {
             Role::Recorder => "recorder".into(),
             Role::Site => "site".into(),
             Role::Shadows => "shadows".into(),
+        }
+    }
+
+    /// The role its certificate and the access control know it by.
+    pub fn security_role(&self) -> crate::security::Role {
+        use crate::security::Role as S;
+        match self {
+            Role::Plant => S::Plant,
+            Role::Zone(_) => S::Zone,
+            Role::Controller => S::Controller,
+            Role::Recorder => S::Recorder,
+            Role::Site => S::Site,
+            Role::Shadows => S::Shadows,
         }
     }
 
@@ -142,21 +156,29 @@ pub fn exit_with_parent() {
 /// How a node joins its swarm's bus.
 #[derive(Debug, Clone)]
 pub enum Link {
-    /// As a client of the router at this endpoint.
-    Router(String),
+    /// As a client of the router at this endpoint, over TLS with these files if given.
+    Router {
+        endpoint: String,
+        tls: Option<TlsFiles>,
+    },
     /// As mesh peer `me`, linked to each of `peers`.
     Mesh { me: MeshPeer, peers: Vec<MeshPeer> },
 }
 
 impl Link {
-    /// The link a node's `--endpoint`, or `--listen` and `--peer`, flags name.
+    /// The link a node's `--endpoint`, or `--listen` and `--peer`, flags name; to a router
+    /// over TLS with `tls`, the node's files, when the swarm has certificates.
     pub fn from_flags(
         endpoint: Option<&String>,
         listen: Option<&MeshPeer>,
         peers: &[MeshPeer],
+        tls: Option<TlsFiles>,
     ) -> Result<Link> {
         Ok(match (endpoint, listen) {
-            (Some(endpoint), None) => Link::Router(endpoint.clone()),
+            (Some(endpoint), None) => Link::Router {
+                endpoint: endpoint.clone(),
+                tls,
+            },
             (None, Some(me)) => Link::Mesh {
                 me: me.clone(),
                 peers: peers.to_vec(),
@@ -170,7 +192,9 @@ impl Link {
     /// Joins the bus of run `run_id` this way; a mesh peer waits up to `startup` for its links.
     pub fn connect(&self, run_id: &str, low_latency: bool, startup: Duration) -> Result<Bus> {
         match self {
-            Link::Router(endpoint) => Bus::connect(endpoint, run_id, low_latency),
+            Link::Router { endpoint, tls } => {
+                Bus::connect(endpoint, run_id, low_latency, tls.as_ref())
+            }
             Link::Mesh { me, peers } => Bus::join_mesh(me, peers, run_id, low_latency, startup),
         }
     }
@@ -180,7 +204,27 @@ impl Link {
 pub fn run(args: NodeArgs) -> Result<()> {
     exit_with_parent();
     let swarm = SwarmFile::load(&args.swarm)?;
-    let link = Link::from_flags(args.endpoint.as_ref(), args.listen.as_ref(), &args.peer)?;
+    let role = match args.kind {
+        NodeKind::Plant => Role::Plant,
+        NodeKind::Zone => match args.zone {
+            Some(zone) => Role::Zone(zone),
+            None => bail!("a zone node needs --zone <index>"),
+        },
+        NodeKind::Controller => Role::Controller,
+        NodeKind::Recorder => Role::Recorder,
+        NodeKind::Site => Role::Site,
+        NodeKind::Shadows => Role::Shadows,
+    };
+    // Across hosts with certificates: this node's own, on the host it is placed on.
+    let tls = swarm
+        .host_of(&role)
+        .and_then(|host| swarm.tls_files(host, role.security_role()));
+    let link = Link::from_flags(
+        args.endpoint.as_ref(),
+        args.listen.as_ref(),
+        &args.peer,
+        tls,
+    )?;
     let run_dir = args.swarm.parent().map(PathBuf::from).unwrap_or_default();
     let (name, outcome) = match args.kind {
         NodeKind::Plant => ("plant".to_string(), plant::run(&swarm, &run_dir, &link)),

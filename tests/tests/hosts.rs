@@ -1,0 +1,381 @@
+//! Whole swarms across hosts that are network namespaces on one bridge: `vavswarm launch` on
+//! the coordinator, `vavswarm join` on the other host, every link TLS with mutual
+//! authentication and every router enforcing the access control by role, certificates from
+//! `vavswarm certs`. The real engine, real processes, real sockets. Needs root (CI runs as
+//! root); without it the tests fail saying so.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::Duration;
+
+use vavswarm_tests::netns::{Host, Network};
+use vavswarm_tests::probe::Probe;
+use vavswarm_tests::proxy::DelayProxy;
+
+const PORT: u16 = 7447;
+
+fn network(hosts: usize) -> Network {
+    Network::new(hosts).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Certificates for every role on hosts `a` and `b`, as a user makes them; host a's also
+/// name `also` (where a proxy in front of it is dialled).
+fn certificates(dir: &Path, net: &Network, also: &str) -> PathBuf {
+    let out = dir.join("certs");
+    let output = vavswarm_tests::vavswarm()
+        .args(["certs", "--out"])
+        .arg(&out)
+        .args(["--host", &format!("a={},{also}", net.host(0).address())])
+        .args(["--host", &format!("b={}", net.host(1).address())])
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "vavswarm certs failed:\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    out
+}
+
+/// January days `begin`..`end` of plan A, a PID controller (its commands follow the zones'
+/// states, so a decision on a stale state would show in the records), with `extra` added.
+fn swarm_text(name: &str, top: &str, end: &str, extra: &str) -> String {
+    format!(
+        "name = \"{name}\"\n{top}\n[scenario]\nplan = \"plan-a\"\nvariant = \"open\"\nlocation = \"greenville\"\n\
+         run_period = {{ begin = \"01-04\", end = \"{end}\" }}\n[controller]\nkind = \"pid\"\n{extra}\n"
+    )
+}
+
+/// The swarm file of hosts a (the coordinator: plant, recorder, zones 0-2) and b (the
+/// controller, zones 3-5), host a reached at `a_at` (its own address, or a proxy's).
+fn across(
+    dir: &Path,
+    file: &str,
+    run_id: &str,
+    end: &str,
+    a_at: (String, u16),
+    b: &Host,
+    certs: &Path,
+) -> PathBuf {
+    let extra = format!(
+        "[[hosts]]\nname = \"a\"\naddress = \"{}\"\nport = {}\n\
+         [[hosts]]\nname = \"b\"\naddress = \"{}\"\nport = {PORT}\n\
+         [placement]\ncontroller = \"b\"\nzones = {{ \"3-5\" = \"b\" }}\n\
+         [security]\ncerts = \"{}\"\n",
+        a_at.0,
+        a_at.1,
+        b.address(),
+        certs.display()
+    );
+    let path = dir.join(format!("{file}.toml"));
+    std::fs::write(
+        &path,
+        swarm_text("across", &format!("run_id = \"{run_id}\""), end, &extra),
+    )
+    .unwrap();
+    path
+}
+
+/// The same days in one process: the records every swarm must reproduce.
+fn in_process(dir: &Path, end: &str) -> String {
+    let file = dir.join("one-process.toml");
+    std::fs::write(&file, swarm_text("one-process", "", end, "")).unwrap();
+    let out = dir.join("one-process");
+    let output = vavswarm_tests::vavswarm()
+        .args(["launch", "--in-process", "--quiet", "--json", "--out"])
+        .arg(&out)
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    std::fs::read_to_string(out.join("steps.csv")).unwrap()
+}
+
+/// `vavswarm launch` (coordinator) or `vavswarm join --host b` inside `host`'s namespace.
+fn start(host: &Host, verb: &[&str], swarm: &Path, out: &Path) -> Child {
+    host.command(vavswarm_tests::vavswarm_exe())
+        .args(verb)
+        .args(["--quiet", "--out"])
+        .arg(out)
+        .arg(swarm)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits for the coordinator and the joining host; both must have completed the run.
+fn both_done(launch: Child, join: Child, dir: &Path) -> serde_json::Value {
+    let ended = |child: Child| -> Output { child.wait_with_output().unwrap() };
+    let (a, b) = (ended(launch), ended(join));
+    let report: serde_json::Value = serde_json::from_slice(&a.stdout).unwrap_or_else(|e| {
+        panic!(
+            "no JSON report from host a ({e}): {}",
+            String::from_utf8_lossy(&a.stderr)
+        )
+    });
+    assert!(
+        a.status.success() && report["completed"] == true,
+        "{report}\n{}\n{}",
+        String::from_utf8_lossy(&a.stderr),
+        vavswarm_tests::log_tails(&dir.join("a"))
+    );
+    assert!(
+        b.status.success(),
+        "host b's join failed: {}\n{}",
+        String::from_utf8_lossy(&b.stderr),
+        vavswarm_tests::log_tails(&dir.join("b"))
+    );
+    report
+}
+
+/// Processes that keep every core busy while they live.
+struct CpuLoad(Vec<Child>);
+
+impl CpuLoad {
+    fn on_every_core() -> CpuLoad {
+        let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+        CpuLoad(
+            (0..cores)
+                .map(|_| {
+                    Command::new("sh")
+                        .args(["-c", "while :; do :; done"])
+                        .spawn()
+                        .unwrap()
+                })
+                .collect(),
+        )
+    }
+}
+
+impl Drop for CpuLoad {
+    fn drop(&mut self) {
+        for child in &mut self.0 {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+fn column(csv: &str, name: &str) -> Vec<f64> {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let at = header
+        .iter()
+        .position(|h| *h == name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    lines
+        .map(|l| l.split(',').nth(at).unwrap().parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn over_tls_through_a_slow_link_under_cpu_load_with_intruders_two_hosts_record_what_one_process_does()
+ {
+    let net = network(2);
+    let (a, b) = (net.host(0), net.host(1));
+    let dir = tempfile::tempdir().unwrap();
+    let expected = in_process(dir.path(), "01-05");
+    // Host b reaches host a through a proxy on the switch that holds every chunk 5 ms each
+    // way: every lock-step round crosses it four times.
+    let proxy = DelayProxy::start_in(
+        net.switch(),
+        (net.switch_address(), PORT).into(),
+        (a.address(), PORT).into(),
+        Duration::from_millis(5),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let certs = certificates(dir.path(), &net, &net.switch_address().to_string());
+    let on_a = across(
+        dir.path(),
+        "on-a",
+        "across-1",
+        "01-05",
+        (a.address().to_string(), PORT),
+        b,
+        &certs,
+    );
+    let on_b = across(
+        dir.path(),
+        "on-b",
+        "across-1",
+        "01-05",
+        (net.switch_address().to_string(), PORT),
+        b,
+        &certs,
+    );
+    let _load = CpuLoad::on_every_core();
+    let join = start(b, &["join", "--host", "b"], &on_b, &dir.path().join("b"));
+    let launch = start(a, &["launch", "--json"], &on_a, &dir.path().join("a"));
+    // Once the run steps, every router listens.
+    vavswarm_tests::wait_for_plant_steps(&dir.path().join("a"), 1);
+
+    // Host b's own router, dialled without a certificate: no session opens.
+    let b_router = format!("tls/{}:{PORT}", b.address());
+    let mut bare = Probe::start(
+        b,
+        "no certificate",
+        &[
+            "--mode",
+            "client",
+            "--connect",
+            &b_router,
+            "--no-certificate",
+            "--ca",
+            &certs.join("ca.pem").display().to_string(),
+        ],
+    );
+    let status = bare.wait_exit();
+    assert!(
+        !status.success() && !bare.seen.iter().any(|l| l.starts_with("OPEN")),
+        "a session without a certificate opened: {:?}",
+        bare.seen
+    );
+    assert!(
+        !bare.stderr().contains("Connection refused"),
+        "refused for want of a listener, not of a certificate: {}",
+        bare.stderr()
+    );
+    // A valid certificate of another role (host b's zone agents'), commanding zone 0 and
+    // claiming to be the controller: its session opens, and the access control passes none
+    // of it on.
+    let command = "vavswarm/across-1/zone/0/command=intruder";
+    let mut intruder = Probe::start(
+        b,
+        "intruder",
+        &[
+            "--mode",
+            "client",
+            "--connect",
+            &b_router,
+            "--certs",
+            &certs.display().to_string(),
+            "--host",
+            "b",
+            "--role",
+            "zone",
+            "--put",
+            command,
+            "--every-ms",
+            "20",
+            "--token",
+            "vavswarm/across-1/alive/controller",
+        ],
+    );
+    intruder.wait_open();
+
+    let report = both_done(launch, join, dir.path());
+    assert!(intruder.running(), "{}", intruder.stderr());
+    assert!(proxy.connections() >= 1 && proxy.bytes_forwarded() > 0);
+    // Had one of the intruder's commands reached a zone, it would have been counted as
+    // undecodable there, and the records would differ.
+    assert_eq!(
+        report["summary"]["dropped_messages"]["by_zone_agents"], 0,
+        "{report}"
+    );
+    for (host, node) in [
+        ("a", "plant"),
+        ("a", "zone-0"),
+        ("b", "controller"),
+        ("b", "zone-5"),
+    ] {
+        assert!(
+            dir.path()
+                .join(host)
+                .join(format!("logs/{node}.log"))
+                .is_file(),
+            "{node} ran on host {host}"
+        );
+    }
+    let got = std::fs::read_to_string(dir.path().join("a/steps.csv")).unwrap();
+    if let Some(diff) = vavswarm_tests::csv_difference(&got, &expected) {
+        panic!("two hosts' records differ from one process's: {diff}");
+    }
+}
+
+#[test]
+fn a_host_cut_off_past_the_lease_falls_back_rejoins_and_every_step_is_recorded() {
+    let net = network(2);
+    let (a, b) = (net.host(0), net.host(1));
+    let dir = tempfile::tempdir().unwrap();
+    let certs = certificates(dir.path(), &net, "127.0.0.1");
+    // Long enough that the run goes on well after the cable is back.
+    let end = "01-31";
+    let swarm = across(
+        dir.path(),
+        "across",
+        "cut-1",
+        end,
+        (a.address().to_string(), PORT),
+        b,
+        &certs,
+    );
+    let join = start(b, &["join", "--host", "b"], &swarm, &dir.path().join("b"));
+    let launch = start(a, &["launch", "--json"], &swarm, &dir.path().join("a"));
+    let run_dir = dir.path().join("a");
+    vavswarm_tests::wait_for_plant_steps(&run_dir, 288);
+    // Host b's cable pulled for longer than zenoh's lease (10 s): the plant and zones 0-2
+    // lose the controller and zones 3-5.
+    net.set_link(1, false).unwrap();
+    std::thread::sleep(Duration::from_secs(15));
+    net.set_link(1, true).unwrap();
+    let report = both_done(launch, join, dir.path());
+
+    let csv = std::fs::read_to_string(run_dir.join("steps.csv")).unwrap();
+    let steps = 28 * 24 * 12;
+    assert_eq!(csv.lines().count() - 1, steps, "every step recorded");
+    assert_eq!(report["completed"], true);
+    let fallback = |zone: usize| -> Vec<bool> {
+        column(&csv, &format!("zone{zone}_mode"))
+            .iter()
+            .map(|m| *m == 2.0)
+            .collect()
+    };
+    let missed = |zone: usize| -> Vec<bool> {
+        column(&csv, &format!("zone{zone}_missed"))
+            .iter()
+            .map(|m| *m == 1.0)
+            .collect()
+    };
+    // The cut: zones 0-2 follow the schedule once the controller is gone; the plant holds
+    // zones 3-5's set points. Before and after it, neither.
+    let first_fallback = fallback(0)
+        .iter()
+        .position(|f| *f)
+        .expect("zone 0 fell back");
+    let first_missed = missed(3).iter().position(|m| *m).expect("zone 3 was held");
+    assert!(first_fallback >= 288 && first_missed >= 288);
+    let last_fallback = fallback(0).iter().rposition(|f| *f).unwrap();
+    let last_missed = missed(3).iter().rposition(|m| *m).unwrap();
+    assert!(
+        last_fallback + 100 < steps && last_missed + 100 < steps,
+        "the cable came back {} / {} steps before the end: rejoined too late to see",
+        steps - last_fallback,
+        steps - last_missed
+    );
+    for zone in 0..3 {
+        assert!(fallback(zone)[last_fallback + 1..].iter().all(|f| !f));
+        assert!(
+            fallback(zone)[first_fallback..=last_fallback]
+                .iter()
+                .any(|f| *f)
+        );
+    }
+    for zone in 3..6 {
+        assert!(missed(zone)[last_missed + 1..].iter().all(|m| !m));
+        assert!(missed(zone)[first_missed..=last_missed].iter().any(|m| *m));
+    }
+    // The zones fell back within fallback_after_steps (3) of the controller's last command.
+    let commanded_until = column(&csv, "zone0_mode")[..first_fallback]
+        .iter()
+        .rposition(|m| *m == 1.0)
+        .unwrap();
+    assert!(
+        first_fallback - commanded_until <= 4,
+        "zone 0: commanded until step {commanded_until}, fell back at {first_fallback}"
+    );
+}
