@@ -25,6 +25,7 @@ pub mod emulate;
 pub mod heat_transfer;
 pub mod journal;
 pub mod launcher;
+pub mod netns;
 pub mod nodes;
 pub mod output;
 pub mod security;

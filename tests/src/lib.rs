@@ -3,7 +3,8 @@
 //! ([`netns`]), a delaying TCP proxy between them ([`proxy`]) and zenoh sessions inside them
 //! ([`probe`]).
 
-pub mod netns;
+/// Network namespaces as hosts: the launch crate's, which `vavswarm bench hosts` uses too.
+pub use vavswarm::netns;
 pub mod probe;
 pub mod proxy;
 

@@ -2,6 +2,7 @@
 
 pub mod bus;
 pub mod gateway;
+pub mod hosts;
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -113,6 +114,18 @@ enum BenchWhat {
         #[arg(long)]
         json: bool,
     },
+    /// The same swarm on one host's loopback and across two hosts that are network
+    /// namespaces (veth pairs on a bridge), over plain TCP and over TLS with the access
+    /// control: wall time and the lock-step round's p50/p99. Needs root.
+    Hosts {
+        /// Last simulated day (MM-DD).
+        #[arg(long, default_value = "01-07")]
+        end: MonthDay,
+        #[arg(long, default_value = "runs/bench-hosts")]
+        out: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
     /// The baseline through the whole process swarm vs the same period through the plant alone,
     /// with the p50/p99 wait of one lock-step round.
     Swarm {
@@ -150,6 +163,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             json,
         } => plant(end, repeat.max(1), &out, json),
         BenchWhat::Swarm { end, out, json } => swarm(end, &out, json),
+        BenchWhat::Hosts { end, out, json } => hosts::run(end, &out, json),
         BenchWhat::Gateway {
             protocol,
             steps,

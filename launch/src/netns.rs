@@ -1,5 +1,6 @@
-//! Network namespaces for the multi-host tests: each namespace a host with its own address,
-//! all on one bridge, made by the test and deleted when it ends (also after a panic).
+//! Network namespaces as hosts, for the multi-host tests and `vavswarm bench hosts`: each
+//! namespace a host with its own address, all on one bridge, made by the test or the bench and
+//! deleted when it ends (also after a panic).
 //!
 //! The bridge lives in a namespace of its own (the "switch"), each host's `eth0` is one end of
 //! a veth pair whose other end is a port of that bridge, so nothing is added to the machine's
@@ -7,7 +8,7 @@
 //! with the same addresses. Cutting a host's cable is setting its switch port down.
 //!
 //! Needs root and iproute2's `ip` (`tc`, `iptables` and `nft` are not used: delay comes from
-//! [`crate::proxy::DelayProxy`], faults from links set down and killed processes). Without
+//! the tests' delaying proxy, faults from links set down and killed processes). Without
 //! them, [`Network::new`] fails with a message saying so; the tests fail, never skip.
 
 use std::ffi::OsStr;
