@@ -360,6 +360,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         id: ids.next().unwrap_or_default(),
         endpoint: endpoint.clone(),
     };
+    swarm.check_checkpoints(&roles)?;
     let guard = router_guard(&swarm, here.as_ref(), &roles, &run_id)?;
     let session = if mesh {
         bus::start_mesh_peer(&launcher_peer, swarm.bus.low_latency)?

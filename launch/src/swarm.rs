@@ -1135,7 +1135,11 @@ impl SwarmFile {
         let days = self.scenario.run_period.days();
         c.spec
             .validate("controller", zones, days, c.checkpoint.is_some())?;
-        check_checkpoint("controller", &c.spec, c.checkpoint.as_deref())?;
+        // Across hosts, the checkpoint is on the controller's host only: that host's launcher
+        // checks it (`check_checkpoints`).
+        if self.hosts.is_empty() {
+            check_checkpoint("controller", &c.spec, c.checkpoint.as_deref())?;
+        }
         let mut names = std::collections::BTreeSet::new();
         for entry in &self.compare {
             if !vavswarm_proto::keys::valid_chunk(&entry.name) {
@@ -1185,7 +1189,25 @@ impl SwarmFile {
             shadow
                 .spec
                 .validate(&at, zones, days, checkpoint.is_some())?;
-            check_checkpoint(&at, &shadow.spec, checkpoint)?;
+            if self.hosts.is_empty() {
+                check_checkpoint(&at, &shadow.spec, checkpoint)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks the checkpoints the nodes of `roles` (a host's) read: across hosts, each is
+    /// needed only where its node runs.
+    pub fn check_checkpoints(&self, roles: &[Role]) -> Result<()> {
+        if roles.contains(&Role::Controller) {
+            let c = &self.controller;
+            check_checkpoint("controller", &c.spec, c.checkpoint.as_deref())?;
+        }
+        if roles.contains(&Role::Shadows) {
+            for (i, entry) in self.shadow.iter().enumerate() {
+                let at = format!("shadow[{i}]");
+                check_checkpoint(&at, &entry.controller.spec, entry.checkpoint.as_deref())?;
+            }
         }
         Ok(())
     }
@@ -1375,6 +1397,20 @@ mod tests {
         ))
         .unwrap();
         assert!(tls_alone.identities().is_none());
+        // The controller's checkpoint is looked for on its host only.
+        let text = format!(
+            "{TWO_HOSTS}[bus]\ninsecure = true\n[controller]\nkind = \"dqn\"\ntraining = false\ncheckpoint = \"/no/such/folder\"\n"
+        );
+        let swarm: SwarmFile = toml::from_str(&text).unwrap();
+        swarm.validate().unwrap();
+        swarm
+            .check_checkpoints(&[Role::Plant, Role::Zone(0)])
+            .unwrap();
+        let err = format!(
+            "{:#}",
+            swarm.check_checkpoints(&[Role::Controller]).unwrap_err()
+        );
+        assert!(err.contains("controller.checkpoint"), "{err}");
     }
 
     #[test]
