@@ -361,23 +361,35 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         endpoint: endpoint.clone(),
     };
     swarm.check_checkpoints(&roles)?;
-    let guard = router_guard(&swarm, here.as_ref(), &roles, &run_id)?;
-    let session = if mesh {
-        bus::start_mesh_peer(&launcher_peer, swarm.bus.low_latency)?
-    } else {
-        // A joining host's router is linked to the coordinator's, dialled again whenever the
-        // link drops.
-        let coordinator = swarm
-            .hosts
-            .first()
-            .filter(|_| joining)
-            .map(|h| swarm.router_endpoint(h));
-        bus::start_linked_router(
-            &endpoint,
-            &Vec::from_iter(coordinator),
-            swarm.bus.low_latency,
-            guard.as_ref(),
-        )?
+    let guard = crate::nodes::router::guard(&swarm, here.as_ref(), &roles, &run_id)?;
+    let logs = Logs {
+        dir: log_dir,
+        console: !args.quiet,
+        verbose: args.verbose,
+        console_lock: Arc::new(Mutex::new(())),
+    };
+    // The launcher's own view of the run (progress from the site observations, the stop
+    // request, the supervision tokens) goes through its router's or mesh peer's session. A
+    // joining host's router is a process of its own, started again if it dies (the host's
+    // nodes, its clients, dial it again): the launcher is one more of its clients.
+    let mut router = None;
+    let mut watcher = match (&here, mesh, joining) {
+        (_, true, _) => Bus::attach(
+            bus::start_mesh_peer(&launcher_peer, swarm.bus.low_latency)?,
+            &run_id,
+        )?,
+        (Some(host), false, true) => {
+            let mut process = RouterProcess::new(&resolved, &host.name);
+            process.start(&logs)?;
+            let tls = swarm.tls_files(host, SecurityRole::Router);
+            let bus = connect_when_up(&endpoint, &run_id, &swarm, tls.as_ref())?;
+            router = Some(process);
+            bus
+        }
+        _ => Bus::attach(
+            bus::start_linked_router(&endpoint, &[], swarm.bus.low_latency, guard.as_ref())?,
+            &run_id,
+        )?,
     };
     // Drawn once the launcher listens, so no node is handed the launcher's own port.
     let listens = bus::mesh_nodes(&swarm.bus.host, ids.collect())?;
@@ -408,16 +420,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         nodes.push(Node::new(role, args, restart));
     }
 
-    let logs = Logs {
-        dir: log_dir,
-        console: !args.quiet,
-        verbose: args.verbose,
-        console_lock: Arc::new(Mutex::new(())),
-    };
-    // The launcher's own view of the run (progress from the site observations, the stop
-    // request) goes through its router's or mesh peer's session: no extra connection.
     let (tx, events) = channel();
-    let mut watcher = Bus::attach(session, &run_id)?;
     watcher.subscribe(&watcher.keys.key(&Topic::Site), tx)?;
     let days = swarm.scenario.run_period.days();
     let progress = crate::console::day_progress(days, &run_id, !args.json);
@@ -463,6 +466,9 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         {
             kill_all(&mut nodes);
             break false;
+        }
+        if let Some(router) = router.as_mut() {
+            router.keep_up(&logs, &progress)?;
         }
         // Restarting a node only makes sense while the plant still runs (or will again).
         let plant_running =
@@ -539,6 +545,9 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         std::thread::sleep(Duration::from_millis(20));
     };
     progress.finish_and_clear();
+    if let Some(router) = router.as_mut() {
+        router.stop();
+    }
     // The launcher hosts the router: its cost is the bus's.
     crate::nodes::cpu::record(&run_dir, "launcher");
     if !completed {
@@ -612,36 +621,87 @@ fn holes(run_dir: &Path) -> Vec<String> {
     holes
 }
 
-/// This host's router guard when the swarm has certificates: its router certificate and the
-/// access control; every file this host's router and nodes need is checked here, so a missing
-/// one is named before anything starts.
-fn router_guard(
-    swarm: &SwarmFile,
-    here: Option<&crate::swarm::Host>,
-    roles: &[Role],
-    run_id: &str,
-) -> Result<Option<bus::RouterGuard>> {
-    let Some(host) = here else { return Ok(None) };
-    let Some(tls) = swarm.tls_files(host, SecurityRole::Router) else {
-        return Ok(None);
-    };
-    tls.check()
-        .with_context(|| format!("the router of host {} needs its certificate", host.name))?;
-    for role in roles {
-        if let Some(files) = swarm.tls_files(host, role.security_role()) {
-            files.check().with_context(|| {
-                format!(
-                    "the {} node on host {} needs its certificate",
-                    role.name(),
-                    host.name
-                )
-            })?;
+/// A joining host's router process (`vavswarm node router`), started again whenever it exits.
+struct RouterProcess {
+    args: Vec<String>,
+    child: Option<Child>,
+    restart_at: Option<Instant>,
+}
+
+impl RouterProcess {
+    fn new(swarm_file: &Path, host: &str) -> RouterProcess {
+        let args = ["node", "router", "--swarm"]
+            .into_iter()
+            .map(String::from)
+            .chain([
+                swarm_file.display().to_string(),
+                "--host".into(),
+                host.to_string(),
+            ])
+            .collect();
+        RouterProcess {
+            args,
+            child: None,
+            restart_at: None,
         }
     }
-    let access = swarm
-        .identities()
-        .map(|identities| (run_id.to_string(), identities));
-    Ok(Some(bus::RouterGuard { tls, access }))
+
+    fn start(&mut self, logs: &Logs) -> Result<()> {
+        let mut command = node_command("router", &self.args)?;
+        command.stdout(Stdio::piped()).stderr(Stdio::piped());
+        let mut child = command.spawn().context("cannot start this host's router")?;
+        logs.attach("router", &mut child)?;
+        self.child = Some(child);
+        Ok(())
+    }
+
+    /// Starts the router again, shortly after it exited.
+    fn keep_up(&mut self, logs: &Logs, progress: &indicatif::ProgressBar) -> Result<()> {
+        if let Some(child) = self.child.as_mut()
+            && let Ok(Some(status)) = child.try_wait()
+        {
+            self.child = None;
+            self.restart_at = Some(Instant::now() + Duration::from_millis(200));
+            progress.suspend(|| {
+                eprintln!("vavswarm join: this host's router exited ({status}); starting it again")
+            });
+        }
+        if self.child.is_none() && self.restart_at.is_some_and(|t| Instant::now() >= t) {
+            self.restart_at = None;
+            self.start(logs)?;
+        }
+        Ok(())
+    }
+
+    fn stop(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+/// The launcher's session with its own host's router process, once that listens (within the
+/// swarm's start-up wait).
+fn connect_when_up(
+    endpoint: &str,
+    run_id: &str,
+    swarm: &SwarmFile,
+    tls: Option<&crate::security::zenoh_tls::TlsFiles>,
+) -> Result<Bus> {
+    let deadline = Instant::now() + swarm.timeouts.startup();
+    loop {
+        match Bus::connect(endpoint, run_id, swarm.bus.low_latency, tls) {
+            Ok(bus) => return Ok(bus),
+            Err(e) if Instant::now() >= deadline => {
+                return Err(e.context(format!(
+                    "this host's router did not answer on {endpoint} within {:.0} s: see logs/router.log in the run folder",
+                    swarm.timeouts.startup_s
+                )));
+            }
+            Err(_) => std::thread::sleep(Duration::from_millis(100)),
+        }
+    }
 }
 
 fn wait_for_exit(nodes: &mut [Node], timeout: Duration) {

@@ -379,3 +379,75 @@ fn a_host_cut_off_past_the_lease_falls_back_rejoins_and_every_step_is_recorded()
         "zone 0: commanded until step {commanded_until}, fell back at {first_fallback}"
     );
 }
+
+#[test]
+fn a_killed_router_is_started_again_by_its_join_and_every_step_is_recorded() {
+    let net = network(2);
+    let (a, b) = (net.host(0), net.host(1));
+    let dir = tempfile::tempdir().unwrap();
+    let certs = certificates(dir.path(), &net, "127.0.0.1");
+    let swarm = across(
+        dir.path(),
+        "across",
+        "router-1",
+        "01-10",
+        (a.address().to_string(), PORT),
+        b,
+        &certs,
+    );
+    let join = start(b, &["join", "--host", "b"], &swarm, &dir.path().join("b"));
+    let launch = start(a, &["launch", "--json"], &swarm, &dir.path().join("a"));
+    let run_dir = dir.path().join("a");
+    vavswarm_tests::wait_for_plant_steps(&run_dir, 288);
+    let b_swarm = dir.path().join("b/swarm.toml").display().to_string();
+    let zones_before = vavswarm_tests::pids_with(&[&b_swarm, "node zone"]);
+    let router = vavswarm_tests::pids_with(&[&b_swarm, "node router"]);
+    assert_eq!(
+        router.len(),
+        1,
+        "host b runs one router process: {router:?}"
+    );
+    Command::new("kill")
+        .args(["-9", &router[0].to_string()])
+        .status()
+        .unwrap();
+    let zones_after_kill = vavswarm_tests::pids_with(&[&b_swarm, "node zone"]);
+    let (a_out, b_out) = (
+        launch.wait_with_output().unwrap(),
+        join.wait_with_output().unwrap(),
+    );
+    let report: serde_json::Value = serde_json::from_slice(&a_out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "no report ({e}): {}",
+            String::from_utf8_lossy(&a_out.stderr)
+        )
+    });
+    let b_err = String::from_utf8_lossy(&b_out.stderr);
+    assert!(
+        a_out.status.success() && report["completed"] == true && b_out.status.success(),
+        "{report}\n{b_err}\n{}",
+        vavswarm_tests::log_tails(&run_dir)
+    );
+    assert!(b_err.contains("router exited"), "{b_err}");
+    let router_log = std::fs::read_to_string(dir.path().join("b/logs/router.log")).unwrap();
+    assert_eq!(
+        router_log.matches("router listening").count(),
+        2,
+        "{router_log}"
+    );
+    // The zone agents lived through it: the same processes, none restarted.
+    assert_eq!(zones_before.len(), 3);
+    assert_eq!(zones_after_kill, zones_before);
+    assert!(!b_err.contains("restarting"), "{b_err}");
+    let csv = std::fs::read_to_string(run_dir.join("steps.csv")).unwrap();
+    let steps = 7 * 24 * 12;
+    assert_eq!(csv.lines().count() - 1, steps, "every step recorded");
+    // Commanded again at the end: zone 0 by the controller on host b, zone 3 acting itself.
+    let tail = steps - 100..steps;
+    assert!(
+        column(&csv, "zone0_mode")[tail.clone()]
+            .iter()
+            .all(|m| *m == 1.0)
+    );
+    assert!(column(&csv, "zone3_missed")[tail].iter().all(|m| *m == 0.0));
+}

@@ -6,6 +6,7 @@ pub mod cpu;
 pub mod field;
 pub mod plant;
 pub mod recorder;
+pub mod router;
 pub mod shadows;
 pub mod site;
 pub mod zone;
@@ -32,6 +33,8 @@ pub enum NodeKind {
     Recorder,
     Site,
     Shadows,
+    /// A joining host's zenoh router (`--host NAME`).
+    Router,
 }
 
 /// One node of a swarm: its kind and, for a zone, which one. Its name (`plant`, `zone-3`,
@@ -127,6 +130,9 @@ pub struct NodeArgs {
     /// The zone index (zone nodes only).
     #[arg(long)]
     pub zone: Option<u32>,
+    /// The host whose router this is (router nodes only).
+    #[arg(long)]
+    pub host: Option<String>,
 }
 
 /// Runs `then` on a thread of its own once the process that started this one has gone
@@ -205,6 +211,12 @@ pub fn run(args: NodeArgs) -> Result<()> {
     exit_with_parent();
     let swarm = SwarmFile::load(&args.swarm)?;
     let role = match args.kind {
+        NodeKind::Router => {
+            let Some(host) = &args.host else {
+                bail!("a router node needs --host <name>")
+            };
+            return router::run(&swarm, host);
+        }
         NodeKind::Plant => Role::Plant,
         NodeKind::Zone => match args.zone {
             Some(zone) => Role::Zone(zone),
@@ -226,28 +238,15 @@ pub fn run(args: NodeArgs) -> Result<()> {
         tls,
     )?;
     let run_dir = args.swarm.parent().map(PathBuf::from).unwrap_or_default();
-    let (name, outcome) = match args.kind {
-        NodeKind::Plant => ("plant".to_string(), plant::run(&swarm, &run_dir, &link)),
-        NodeKind::Zone => {
-            let Some(zone) = args.zone else {
-                bail!("a zone node needs --zone <index>")
-            };
-            (
-                format!("zone-{zone}"),
-                zone::run(&swarm, &run_dir, zone, &link),
-            )
-        }
-        NodeKind::Controller => (
-            "controller".to_string(),
-            controller::run(&swarm, &run_dir, &link),
-        ),
-        NodeKind::Recorder => (
-            "recorder".to_string(),
-            recorder::run(&swarm, &run_dir, &link),
-        ),
-        NodeKind::Site => ("site".to_string(), site::run(&swarm, &run_dir, &link)),
-        NodeKind::Shadows => (Role::Shadows.name(), shadows::run(&swarm, &run_dir, &link)),
+    let outcome = match role {
+        Role::Plant => plant::run(&swarm, &run_dir, &link),
+        Role::Zone(zone) => zone::run(&swarm, &run_dir, zone, &link),
+        Role::Controller => controller::run(&swarm, &run_dir, &link),
+        Role::Recorder => recorder::run(&swarm, &run_dir, &link),
+        Role::Site => site::run(&swarm, &run_dir, &link),
+        Role::Shadows => shadows::run(&swarm, &run_dir, &link),
     };
+    let name = role.name();
     cpu::record(&run_dir, &name);
     outcome
 }

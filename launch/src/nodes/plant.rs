@@ -29,6 +29,9 @@ use crate::nodes::{Presence, PresenceChange, Role};
 use crate::step::{EPISODE, PlantLedger, PlantReport, site_message, step_messages};
 use crate::swarm::{SwarmFile, Waits};
 
+/// How long a present zone is waited for before its sensors are sent again.
+const RESEND_AFTER: Duration = Duration::from_secs(1);
+
 /// The records the recorder has not yet said are written, oldest first.
 struct Backlog {
     records: VecDeque<StepRecord>,
@@ -290,6 +293,7 @@ impl PlantNode {
         let mut got: Vec<Option<ZoneActuation>> = vec![None; self.zones];
         let started = Instant::now();
         let deadline = started + self.actuation_wait;
+        let mut resent = started;
         let names: Vec<String> = (0..self.zones as u32)
             .map(|i| Role::Zone(i).name())
             .collect();
@@ -299,12 +303,33 @@ impl PlantNode {
                     && !self.sitting_out.get(i).copied().unwrap_or(false)
                     && (self.waits == Waits::Deadline || self.presence.present(&names[i]))
             });
+            // A zone waited for a second (alive, silent) is sent its sensors again, and the
+            // controller the site observation: a message put while its router was coming
+            // back (a host's router restarted) can have found no route yet. Both take the
+            // same step again as the same step.
+            if self.barrier && waiting && resent.elapsed() >= RESEND_AFTER {
+                resent = Instant::now();
+                for i in 0..self.zones {
+                    if got[i].is_none()
+                        && self.presence.present(&names[i])
+                        && let Err(e) = self.bus.put(&Topic::ZoneSensors(i as u32), &sensors[i])
+                    {
+                        self.error.get_or_insert(e);
+                    }
+                }
+                if self.presence.present(&Role::Controller.name())
+                    && let Err(e) = self.bus.put(&Topic::Site, site)
+                {
+                    self.error.get_or_insert(e);
+                }
+            }
             let event = if self.barrier && waiting {
-                match super::next_event(
-                    &self.events,
-                    deadline.saturating_duration_since(Instant::now()),
-                ) {
+                let wait = deadline
+                    .saturating_duration_since(Instant::now())
+                    .min(RESEND_AFTER.saturating_sub(resent.elapsed()));
+                match super::next_event(&self.events, wait) {
                     Ok(event) => event,
+                    Err(RecvTimeoutError::Timeout) if Instant::now() < deadline => continue,
                     Err(RecvTimeoutError::Timeout) => {
                         if self.waits == Waits::Presence {
                             tracing::warn!(
