@@ -201,8 +201,21 @@ fn spawn(node: &mut Node, logs: &Logs, bus: &Bus) -> Result<()> {
 /// group of its own, with the nodes' thread settings; stdin closed, stdout and stderr the
 /// caller's to set.
 pub fn node_command(name: &str, args: &[String]) -> Result<Command> {
+    node_command_in(None, name, args)
+}
+
+/// The same, run inside network namespace `namespace` if given (`ip netns exec`: a host of
+/// `vavswarm bench bus --hosts`).
+pub fn node_command_in(namespace: Option<&str>, name: &str, args: &[String]) -> Result<Command> {
     let exe = std::env::current_exe().context("cannot find the vavswarm executable")?;
-    let mut command = Command::new(exe);
+    let mut command = match namespace {
+        None => Command::new(exe),
+        Some(namespace) => {
+            let mut command = Command::new("ip");
+            command.args(["netns", "exec", namespace]).arg(exe);
+            command
+        }
+    };
     command
         .args(args)
         .stdin(Stdio::null())

@@ -665,12 +665,12 @@ fn a_zone_count_that_does_not_match_the_model_stops_at_once_naming_the_field() {
 }
 
 #[test]
-fn the_bus_bench_times_every_exchange_of_both_buses() {
+fn the_bus_bench_times_every_exchange_of_both_buses_and_across_hosts() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("bench");
     let output = vavswarm()
         .args([
-            "bench", "bus", "--zones", "2", "--hops", "200", "--rounds", "300",
+            "bench", "bus", "--zones", "2", "--hops", "200", "--rounds", "300", "--hosts",
         ])
         .args(["--json", "--out"])
         .arg(&out)
@@ -680,9 +680,24 @@ fn the_bus_bench_times_every_exchange_of_both_buses() {
     assert!(output.status.success(), "{text}");
     let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
     let runs = report["runs"].as_array().unwrap();
-    let buses: Vec<&str> = runs.iter().map(|r| r["bus"].as_str().unwrap()).collect();
-    assert_eq!(buses, ["mesh", "router"], "{report}");
-    for run in runs {
+    let buses: Vec<(&str, &str)> = runs
+        .iter()
+        .map(|r| (r["bus"].as_str().unwrap(), r["link"].as_str().unwrap()))
+        .collect();
+    assert_eq!(
+        buses,
+        [
+            ("mesh", "loopback"),
+            ("router", "loopback"),
+            ("router", "two hosts (veth), plain TCP"),
+            ("router", "two hosts (veth), TLS + access control"),
+        ],
+        "{report}"
+    );
+    for (run, folder) in runs
+        .iter()
+        .zip(["mesh", "router", "hosts-tcp", "hosts-tls"])
+    {
         for (what, count) in [("hop_there_and_back", 200), ("round", 300)] {
             let waits = &run[what];
             assert_eq!(waits["count"], count, "{what}: {run}");
@@ -692,12 +707,11 @@ fn the_bus_bench_times_every_exchange_of_both_buses() {
             );
             assert!(p50 > 0.0 && p99 >= p50, "{what}: {run}");
         }
-        // Each answering process wrote its log in the bus's folder.
-        let bus = run["bus"].as_str().unwrap();
+        // Each answering process wrote its log in the run's folder.
         for node in ["controller", "zone-0", "zone-1"] {
             assert!(
-                out.join(bus).join(format!("{node}.log")).is_file(),
-                "{bus} {node}"
+                out.join(folder).join(format!("{node}.log")).is_file(),
+                "{folder} {node}"
             );
         }
     }

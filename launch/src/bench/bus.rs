@@ -9,6 +9,7 @@
 //! - the round: the site and each zone's sensors out, the zones' states to the controller,
 //!   its commands to the zones, their actuations back, as in every step of the swarm.
 
+use std::net::Ipv4Addr;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Stdio};
 use std::sync::mpsc::{Receiver, RecvTimeoutError};
@@ -16,7 +17,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use vavswarm_proto::Topic;
 use vavswarm_proto::v1::{
     ComfortPolicy, EpisodeControl, Header, SiteObservation, ZoneActuation, ZoneCommand,
@@ -27,6 +28,10 @@ use crate::bus::{self, Bus, Incoming, MeshPeer};
 use crate::console::count_progress;
 use crate::nodes::{Link, next_event, wait_for_nodes};
 use crate::output::{percentile, print_json, write_json};
+use crate::security::Role as SecurityRole;
+use crate::security::acl::Identity;
+use crate::security::certs::{self, Address, HostSpec, Layout};
+use crate::security::zenoh_tls::TlsFiles;
 use crate::swarm::{BusConfig, BusMode};
 
 /// How long one answer may take before the benchmark gives up on a node.
@@ -72,6 +77,141 @@ pub struct EchoArgs {
     listen: Option<MeshPeer>,
     #[arg(long)]
     peer: Vec<MeshPeer>,
+    /// TLS with host `--host`'s certificate of this role, from this folder (`--hosts`).
+    #[arg(long)]
+    certs: Option<PathBuf>,
+    #[arg(long)]
+    host: Option<String>,
+}
+
+/// The router port of each host of `--hosts` (each host a namespace of its own).
+const PORT: u16 = 7447;
+
+/// `--hosts`: how one measurement across two hosts is run. The bench starts itself inside
+/// host a's namespace with these (hidden) flags; there it plays the plant beside host a's
+/// router, and starts host b's router, zones and controller in host b's namespace.
+#[derive(Args, Debug, Default)]
+pub struct AcrossArgs {
+    #[arg(long, hide = true)]
+    across_b_namespace: Option<String>,
+    #[arg(long, hide = true)]
+    across_a: Option<Ipv4Addr>,
+    #[arg(long, hide = true)]
+    across_b: Option<Ipv4Addr>,
+    /// The certificates of hosts a and b: TLS and the access control; none: plain TCP.
+    #[arg(long, hide = true)]
+    across_certs: Option<PathBuf>,
+}
+
+impl AcrossArgs {
+    /// Host a's part, when the flags say this process is it.
+    pub fn host_a(&self) -> Option<HostA> {
+        Some(HostA {
+            b_namespace: self.across_b_namespace.clone()?,
+            a: self.across_a?,
+            b: self.across_b?,
+            certs: self.across_certs.clone(),
+        })
+    }
+}
+
+/// One measurement across hosts a (the plant and its router, this process) and b (a router
+/// of its own, the zones and the controller), in their namespaces.
+#[derive(Debug, Clone)]
+pub struct HostA {
+    b_namespace: String,
+    a: Ipv4Addr,
+    b: Ipv4Addr,
+    certs: Option<PathBuf>,
+}
+
+impl HostA {
+    fn endpoint(&self, address: Ipv4Addr) -> String {
+        let protocol = if self.certs.is_some() { "tls" } else { "tcp" };
+        format!("{protocol}/{address}:{PORT}")
+    }
+
+    fn tls(&self, host: &str, role: SecurityRole) -> Option<TlsFiles> {
+        let certs = self.certs.as_ref()?;
+        Some(TlsFiles::in_layout(&Layout::new(certs), host, role))
+    }
+
+    fn label(&self) -> &'static str {
+        match self.certs {
+            Some(_) => "two hosts (veth), TLS + access control",
+            None => "two hosts (veth), plain TCP",
+        }
+    }
+
+    /// Who is who for the access control: the bench's plant session is host a's router's
+    /// (it also commands zone 0 for the hop, which only a router may besides the controller).
+    fn identities() -> Vec<(SecurityRole, &'static str)> {
+        vec![
+            (SecurityRole::Router, "a"),
+            (SecurityRole::Router, "b"),
+            (SecurityRole::Zone, "b"),
+            (SecurityRole::Controller, "b"),
+        ]
+    }
+}
+
+/// Host b's router: a `vavswarm zenoh-probe` in host b's namespace, linked to host a's; it
+/// ends when dropped.
+struct RouterB {
+    child: Child,
+}
+
+impl RouterB {
+    fn start(across: &HostA, run_id: &str, logs: &Path) -> Result<RouterB> {
+        let mut args: Vec<String> = [
+            "zenoh-probe",
+            "--mode",
+            "router",
+            "--listen",
+            &across.endpoint(across.b),
+            "--connect",
+            &across.endpoint(across.a),
+        ]
+        .map(String::from)
+        .to_vec();
+        if transport().low_latency {
+            args.push("--low-latency".into());
+        }
+        match &across.certs {
+            Some(certs) => {
+                args.extend(["--certs".into(), certs.display().to_string()]);
+                args.extend(
+                    ["--host", "b", "--role", "router", "--acl-run", run_id].map(String::from),
+                );
+                for (role, host) in HostA::identities() {
+                    args.extend([
+                        "--allow-cn".to_string(),
+                        format!(
+                            "{}={}",
+                            role.name(),
+                            crate::security::common_name(role, host)
+                        ),
+                    ]);
+                }
+            }
+            None => args.push("--insecure".into()),
+        }
+        let log = std::fs::File::create(logs.join("router-b.log"))?;
+        let child = crate::launcher::node_command_in(Some(&across.b_namespace), "router-b", &args)?
+            .stdin(Stdio::piped())
+            .stdout(Stdio::from(log.try_clone()?))
+            .stderr(Stdio::from(log))
+            .spawn()
+            .context("cannot start host b's router")?;
+        Ok(RouterB { child })
+    }
+}
+
+impl Drop for RouterB {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
 }
 
 /// One answering process: a zone turns sensors into a state and a command into an
@@ -79,11 +219,19 @@ pub struct EchoArgs {
 /// command per zone. Each waits with the swarm nodes' own `next_event`.
 pub fn echo(args: EchoArgs) -> Result<()> {
     crate::nodes::exit_with_parent();
+    let role = match args.role {
+        EchoRole::Zone => SecurityRole::Zone,
+        EchoRole::Controller => SecurityRole::Controller,
+    };
+    let tls = match (&args.certs, &args.host) {
+        (Some(certs), Some(host)) => Some(TlsFiles::in_layout(&Layout::new(certs), host, role)),
+        _ => None,
+    };
     let link = Link::from_flags(
         args.endpoint.as_ref(),
         args.listen.as_ref(),
         &args.peer,
-        None,
+        tls,
     )?;
     let mut bus = link.connect(
         &args.run_id,
@@ -145,6 +293,69 @@ pub fn echo(args: EchoArgs) -> Result<()> {
             _ => {}
         }
     }
+}
+
+/// `--hosts`: the router bus between two hosts that are network namespaces, over plain TCP,
+/// then over TLS with the access control; each measured by this executable started inside
+/// host a's namespace.
+fn across_hosts(zones: u32, hops: u64, rounds: u64, out: &Path) -> Result<Vec<BusRun>> {
+    let net = crate::netns::Network::new(2)?;
+    let (a, b) = (net.host(0), net.host(1));
+    let out = std::path::absolute(out)?;
+    let layout = Layout::new(out.join("certs"));
+    let spec = |name: &str, host: &crate::netns::Host| HostSpec {
+        name: name.into(),
+        addresses: vec![Address::Ip(host.address().into())],
+    };
+    certs::make(
+        &layout,
+        &[spec("a", a), spec("b", b)],
+        &SecurityRole::ALL,
+        1,
+    )?;
+    let mut runs = Vec::new();
+    for tls in [false, true] {
+        let name = if tls { "hosts-tls" } else { "hosts-tcp" };
+        let logs = out.join(name);
+        std::fs::create_dir_all(&logs)?;
+        let mut command = a.command(std::env::current_exe()?);
+        command
+            .args(["bench", "bus", "--zones", &zones.to_string()])
+            .args(["--hops", &hops.to_string(), "--rounds", &rounds.to_string()])
+            .arg("--out")
+            .arg(&logs)
+            .args(["--across-b-namespace", b.namespace()])
+            .args(["--across-a", &a.address().to_string()])
+            .args(["--across-b", &b.address().to_string()]);
+        if tls {
+            command.arg("--across-certs").arg(layout.root());
+        }
+        let output = command
+            .stderr(Stdio::inherit())
+            .output()
+            .context("cannot start the bench inside host a's namespace")?;
+        if !output.status.success() {
+            bail!(
+                "the bench across hosts ({name}) failed: node logs in {}",
+                logs.display()
+            );
+        }
+        let run: BusRun = serde_json::from_slice(&output.stdout)
+            .with_context(|| format!("the bench across hosts ({name}) printed no report"))?;
+        eprintln!(
+            "  {:<6} hop p50 {:.0} us, round p50 {:.0} us ({})",
+            "router", run.hop_there_and_back.p50_us, run.round.p50_us, run.link
+        );
+        runs.push(run);
+    }
+    Ok(runs)
+}
+
+/// Host a's part of `--hosts`, inside its namespace: one measurement, its report on stdout.
+pub fn run_host_a(across: &HostA, zones: u32, hops: u64, rounds: u64, out: &Path) -> Result<()> {
+    std::fs::create_dir_all(out)?;
+    let run = measure(BusMode::Router, zones, hops, rounds, out, Some(across))?;
+    print_json(&run)
 }
 
 fn step_of(header: &Option<Header>) -> u64 {
@@ -229,6 +440,7 @@ impl Echoes {
         run_id: &str,
         first: &MeshPeer,
         logs: &Path,
+        across: Option<&HostA>,
     ) -> Result<Echoes> {
         let mut roles = vec![("controller".to_string(), "controller", 0)];
         roles.extend((0..zones).map(|i| (format!("zone-{i}"), "zone", i)));
@@ -250,12 +462,22 @@ impl Echoes {
                 "--zones".into(),
                 zones.to_string(),
             ];
-            match bus {
-                BusMode::Mesh => args.extend(bus::mesh_flags(first, &listens, index)),
-                BusMode::Router => args.extend(["--endpoint".to_string(), first.endpoint.clone()]),
+            match (bus, across) {
+                (BusMode::Mesh, _) => args.extend(bus::mesh_flags(first, &listens, index)),
+                (BusMode::Router, None) => {
+                    args.extend(["--endpoint".to_string(), first.endpoint.clone()])
+                }
+                (BusMode::Router, Some(across)) => {
+                    args.extend(["--endpoint".to_string(), across.endpoint(across.b)]);
+                    if let Some(certs) = &across.certs {
+                        args.extend(["--certs".into(), certs.display().to_string()]);
+                        args.extend(["--host".to_string(), "b".into()]);
+                    }
+                }
             }
             let log = std::fs::File::create(logs.join(format!("{name}.log")))?;
-            let child = crate::launcher::node_command(&name, &args)?
+            let namespace = across.map(|a| a.b_namespace.as_str());
+            let child = crate::launcher::node_command_in(namespace, &name, &args)?
                 .stdout(Stdio::from(log.try_clone()?))
                 .stderr(Stdio::from(log))
                 .spawn()
@@ -375,7 +597,7 @@ impl Plant {
 }
 
 /// p50 and p99 of waits in seconds, in µs.
-#[derive(Debug, Serialize)]
+#[derive(Debug, Serialize, Deserialize)]
 pub struct Waits {
     pub count: usize,
     pub p50_us: f64,
@@ -394,9 +616,11 @@ impl Waits {
     }
 }
 
-#[derive(Debug, Serialize)]
+#[derive(Debug, Serialize, Deserialize)]
 struct BusRun {
     bus: BusMode,
+    /// Where the messages go: loopback on one host, or between two hosts.
+    link: String,
     zones: u32,
     /// A command to one zone and its actuation back.
     hop_there_and_back: Waits,
@@ -411,7 +635,14 @@ struct BusBench {
 }
 
 /// The two patterns on one bus: `hops` pings, then `rounds` rounds, after a warm-up.
-fn measure(bus_mode: BusMode, zones: u32, hops: u64, rounds: u64, logs: &Path) -> Result<BusRun> {
+fn measure(
+    bus_mode: BusMode,
+    zones: u32,
+    hops: u64,
+    rounds: u64,
+    logs: &Path,
+    across: Option<&HostA>,
+) -> Result<BusRun> {
     let run_id = format!("bench-bus-{:x}", bus::launch_seed() & 0xffff_ffff);
     let low_latency = transport().low_latency;
     let ports = bus::free_listen_ports(&transport().host, 1)?;
@@ -422,21 +653,40 @@ fn measure(bus_mode: BusMode, zones: u32, hops: u64, rounds: u64, logs: &Path) -
     };
     // The router, or the plant's own peer: in the swarm the plant is a peer of its own and
     // the launcher another, here they are one (a floor may leave out a process).
-    let (_router, mut plant_bus) = match bus_mode {
-        BusMode::Mesh => (
+    let mut router_b = None;
+    let (_router, mut plant_bus) = match (bus_mode, across) {
+        (BusMode::Mesh, _) => (
             None,
             Bus::attach(bus::start_mesh_peer(&first, low_latency)?, &run_id)?,
         ),
-        BusMode::Router => {
+        (BusMode::Router, None) => {
             let router = bus::start_router(&first.endpoint, low_latency)?;
             let plant = Bus::connect(&first.endpoint, &run_id, low_latency, None)?;
+            (Some(router), plant)
+        }
+        (BusMode::Router, Some(across)) => {
+            let endpoint = across.endpoint(across.a);
+            let tls = across.tls("a", SecurityRole::Router);
+            let guard = tls.clone().map(|tls| bus::RouterGuard {
+                tls,
+                access: Some((
+                    run_id.clone(),
+                    HostA::identities()
+                        .into_iter()
+                        .map(|(role, host)| Identity::certificate(role, host))
+                        .collect(),
+                )),
+            });
+            let router = bus::start_linked_router(&endpoint, &[], low_latency, guard.as_ref())?;
+            router_b = Some(RouterB::start(across, &run_id, logs)?);
+            let plant = Bus::connect(&endpoint, &run_id, low_latency, tls.as_ref())?;
             (Some(router), plant)
         }
     };
     let (tx, events) = std::sync::mpsc::channel();
     plant_bus.subscribe(&plant_bus.keys.all_zones("actuation"), tx.clone())?;
     plant_bus.watch_alive(tx)?;
-    let mut echoes = Echoes::start(bus_mode, zones, &run_id, &first, logs)?;
+    let mut echoes = Echoes::start(bus_mode, zones, &run_id, &first, logs, across)?;
     wait_for_nodes(
         &events,
         &echoes.names(),
@@ -475,15 +725,17 @@ fn measure(bus_mode: BusMode, zones: u32, hops: u64, rounds: u64, logs: &Path) -
             std::thread::sleep(Duration::from_millis(10));
         }
     }
+    drop(router_b);
     Ok(BusRun {
         bus: bus_mode,
+        link: across.map_or("loopback", HostA::label).to_string(),
         zones,
         hop_there_and_back: hop,
         round: Waits::of(waits),
     })
 }
 
-pub fn run(zones: u32, hops: u64, rounds: u64, out: &Path, json: bool) -> Result<()> {
+pub fn run(zones: u32, hops: u64, rounds: u64, hosts: bool, out: &Path, json: bool) -> Result<()> {
     if zones == 0 {
         bail!("--zones must be at least 1");
     }
@@ -497,7 +749,7 @@ pub fn run(zones: u32, hops: u64, rounds: u64, out: &Path, json: bool) -> Result
         let name = format!("{bus_mode:?}").to_lowercase();
         let logs: PathBuf = out.join(&name);
         std::fs::create_dir_all(&logs)?;
-        let run = measure(bus_mode, zones, hops, rounds, &logs).with_context(|| {
+        let run = measure(bus_mode, zones, hops, rounds, &logs, None).with_context(|| {
             format!(
                 "the {name} bus's bench failed (node logs in {})",
                 logs.display()
@@ -509,6 +761,9 @@ pub fn run(zones: u32, hops: u64, rounds: u64, out: &Path, json: bool) -> Result
         );
         runs.push(run);
     }
+    if hosts {
+        runs.extend(across_hosts(zones, hops, rounds, out)?);
+    }
     let report = BusBench {
         goal_round_p50_us: crate::bench::ROUND_P50_GOAL_US,
         runs,
@@ -518,17 +773,20 @@ pub fn run(zones: u32, hops: u64, rounds: u64, out: &Path, json: bool) -> Result
         return print_json(&report);
     }
     println!(
-        "{:<40} {:>9} {:>9}",
+        "{:<66} {:>9} {:>9}",
         "messages only (no engine, no logic)", "p50 (us)", "p99 (us)"
     );
     for run in &report.runs {
-        let bus = format!("{:?}", run.bus).to_lowercase();
+        let bus = match run.link.as_str() {
+            "loopback" => format!("{:?}", run.bus).to_lowercase(),
+            link => format!("router, {link}"),
+        };
         for (what, waits) in [
             ("one hop there and back", &run.hop_there_and_back),
             ("lock-step round", &run.round),
         ] {
             println!(
-                "{:<40} {:>9.0} {:>9.0}",
+                "{:<66} {:>9.0} {:>9.0}",
                 format!("{bus}, {} zones: {what}", run.zones),
                 waits.p50_us,
                 waits.p99_us

@@ -92,6 +92,12 @@ enum BenchWhat {
         /// Lock-step rounds timed on each bus.
         #[arg(long, default_value_t = 20000)]
         rounds: u64,
+        /// Also through routers on two hosts that are network namespaces (veth pairs on a
+        /// bridge), over plain TCP and over TLS with the access control. Needs root.
+        #[arg(long)]
+        hosts: bool,
+        #[command(flatten)]
+        across: bus::AcrossArgs,
         #[arg(long, default_value = "runs/bench-bus")]
         out: PathBuf,
         #[arg(long)]
@@ -175,9 +181,14 @@ pub fn run(args: BenchArgs) -> Result<()> {
             zones,
             hops,
             rounds,
+            hosts,
+            across,
             out,
             json,
-        } => bus::run(zones, hops, rounds, &out, json),
+        } => match across.host_a() {
+            Some(host_a) => bus::run_host_a(&host_a, zones, hops, rounds, &out),
+            None => bus::run(zones, hops, rounds, hosts, &out, json),
+        },
         BenchWhat::Controllers { end, out, json } => controllers(end, &out, json),
         BenchWhat::Dqn {
             end,
