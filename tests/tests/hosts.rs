@@ -108,8 +108,30 @@ fn start(host: &Host, verb: &[&str], swarm: &Path, out: &Path) -> Child {
         .unwrap()
 }
 
-/// Waits for the coordinator and the joining host; both must have completed the run.
-fn both_done(launch: Child, join: Child, dir: &Path) -> serde_json::Value {
+/// Hosts a and b of `net` running `run_id` over `end`'s days (host b joined first), once the
+/// plant has stepped a day: the coordinator's `launch`, host b's `join`, a's run folder.
+fn running_across(net: &Network, dir: &Path, run_id: &str, end: &str) -> (Child, Child, PathBuf) {
+    let (a, b) = (net.host(0), net.host(1));
+    let certs = certificates(dir, net, "127.0.0.1");
+    let swarm = across(
+        dir,
+        "across",
+        run_id,
+        end,
+        (a.address().to_string(), PORT),
+        b,
+        &certs,
+    );
+    let join = start(b, &["join", "--host", "b"], &swarm, &dir.join("b"));
+    let launch = start(a, &["launch", "--json"], &swarm, &dir.join("a"));
+    let run_dir = dir.join("a");
+    vavswarm_tests::wait_for_plant_steps(&run_dir, 288);
+    (launch, join, run_dir)
+}
+
+/// Waits for the coordinator and the joining host; both must have completed the run. The
+/// coordinator's report and what host b's `join` said.
+fn both_done(launch: Child, join: Child, dir: &Path) -> (serde_json::Value, String) {
     let ended = |child: Child| -> Output { child.wait_with_output().unwrap() };
     let (a, b) = (ended(launch), ended(join));
     let report: serde_json::Value = serde_json::from_slice(&a.stdout).unwrap_or_else(|e| {
@@ -124,13 +146,13 @@ fn both_done(launch: Child, join: Child, dir: &Path) -> serde_json::Value {
         String::from_utf8_lossy(&a.stderr),
         vavswarm_tests::log_tails(&dir.join("a"))
     );
+    let b_said = String::from_utf8_lossy(&b.stderr).into_owned();
     assert!(
         b.status.success(),
-        "host b's join failed: {}\n{}",
-        String::from_utf8_lossy(&b.stderr),
+        "host b's join failed: {b_said}\n{}",
         vavswarm_tests::log_tails(&dir.join("b"))
     );
-    report
+    (report, b_said)
 }
 
 /// Processes that keep every core busy while they live.
@@ -268,7 +290,7 @@ fn over_tls_through_a_slow_link_under_cpu_load_with_intruders_two_hosts_record_w
     );
     intruder.wait_open();
 
-    let report = both_done(launch, join, dir.path());
+    let (report, _) = both_done(launch, join, dir.path());
     assert!(intruder.running(), "{}", intruder.stderr());
     assert!(proxy.connections() >= 1 && proxy.bytes_forwarded() > 0);
     // Had one of the intruder's commands reached a zone, it would have been counted as
@@ -300,30 +322,15 @@ fn over_tls_through_a_slow_link_under_cpu_load_with_intruders_two_hosts_record_w
 #[test]
 fn a_host_cut_off_past_the_lease_falls_back_rejoins_and_every_step_is_recorded() {
     let net = network(2);
-    let (a, b) = (net.host(0), net.host(1));
     let dir = tempfile::tempdir().unwrap();
-    let certs = certificates(dir.path(), &net, "127.0.0.1");
     // Long enough that the run goes on well after the cable is back.
-    let end = "01-31";
-    let swarm = across(
-        dir.path(),
-        "across",
-        "cut-1",
-        end,
-        (a.address().to_string(), PORT),
-        b,
-        &certs,
-    );
-    let join = start(b, &["join", "--host", "b"], &swarm, &dir.path().join("b"));
-    let launch = start(a, &["launch", "--json"], &swarm, &dir.path().join("a"));
-    let run_dir = dir.path().join("a");
-    vavswarm_tests::wait_for_plant_steps(&run_dir, 288);
+    let (launch, join, run_dir) = running_across(&net, dir.path(), "cut-1", "01-31");
     // Host b's cable pulled for longer than zenoh's lease (10 s): the plant and zones 0-2
     // lose the controller and zones 3-5.
     net.set_link(1, false).unwrap();
     std::thread::sleep(Duration::from_secs(15));
     net.set_link(1, true).unwrap();
-    let report = both_done(launch, join, dir.path());
+    let (report, _) = both_done(launch, join, dir.path());
 
     let csv = std::fs::read_to_string(run_dir.join("steps.csv")).unwrap();
     let steps = 28 * 24 * 12;
@@ -383,22 +390,8 @@ fn a_host_cut_off_past_the_lease_falls_back_rejoins_and_every_step_is_recorded()
 #[test]
 fn a_killed_router_is_started_again_by_its_join_and_every_step_is_recorded() {
     let net = network(2);
-    let (a, b) = (net.host(0), net.host(1));
     let dir = tempfile::tempdir().unwrap();
-    let certs = certificates(dir.path(), &net, "127.0.0.1");
-    let swarm = across(
-        dir.path(),
-        "across",
-        "router-1",
-        "01-10",
-        (a.address().to_string(), PORT),
-        b,
-        &certs,
-    );
-    let join = start(b, &["join", "--host", "b"], &swarm, &dir.path().join("b"));
-    let launch = start(a, &["launch", "--json"], &swarm, &dir.path().join("a"));
-    let run_dir = dir.path().join("a");
-    vavswarm_tests::wait_for_plant_steps(&run_dir, 288);
+    let (launch, join, run_dir) = running_across(&net, dir.path(), "router-1", "01-10");
     let b_swarm = dir.path().join("b/swarm.toml").display().to_string();
     let zones_before = vavswarm_tests::pids_with(&[&b_swarm, "node zone"]);
     let router = vavswarm_tests::pids_with(&[&b_swarm, "node router"]);
@@ -412,22 +405,8 @@ fn a_killed_router_is_started_again_by_its_join_and_every_step_is_recorded() {
         .status()
         .unwrap();
     let zones_after_kill = vavswarm_tests::pids_with(&[&b_swarm, "node zone"]);
-    let (a_out, b_out) = (
-        launch.wait_with_output().unwrap(),
-        join.wait_with_output().unwrap(),
-    );
-    let report: serde_json::Value = serde_json::from_slice(&a_out.stdout).unwrap_or_else(|e| {
-        panic!(
-            "no report ({e}): {}",
-            String::from_utf8_lossy(&a_out.stderr)
-        )
-    });
-    let b_err = String::from_utf8_lossy(&b_out.stderr);
-    assert!(
-        a_out.status.success() && report["completed"] == true && b_out.status.success(),
-        "{report}\n{b_err}\n{}",
-        vavswarm_tests::log_tails(&run_dir)
-    );
+    let (report, b_err) = both_done(launch, join, dir.path());
+    assert_eq!(report["completed"], true);
     assert!(b_err.contains("router exited"), "{b_err}");
     let router_log = std::fs::read_to_string(dir.path().join("b/logs/router.log")).unwrap();
     assert_eq!(

@@ -30,7 +30,7 @@ use crate::nodes::{Link, next_event, wait_for_nodes};
 use crate::output::{percentile, print_json, write_json};
 use crate::security::Role as SecurityRole;
 use crate::security::acl::Identity;
-use crate::security::certs::{self, Address, HostSpec, Layout};
+use crate::security::certs::Layout;
 use crate::security::zenoh_tls::TlsFiles;
 use crate::swarm::{BusConfig, BusMode};
 
@@ -299,20 +299,8 @@ pub fn echo(args: EchoArgs) -> Result<()> {
 /// then over TLS with the access control; each measured by this executable started inside
 /// host a's namespace.
 fn across_hosts(zones: u32, hops: u64, rounds: u64, out: &Path) -> Result<Vec<BusRun>> {
-    let net = crate::netns::Network::new(2)?;
+    let (net, layout) = super::two_hosts(out)?;
     let (a, b) = (net.host(0), net.host(1));
-    let out = std::path::absolute(out)?;
-    let layout = Layout::new(out.join("certs"));
-    let spec = |name: &str, host: &crate::netns::Host| HostSpec {
-        name: name.into(),
-        addresses: vec![Address::Ip(host.address().into())],
-    };
-    certs::make(
-        &layout,
-        &[spec("a", a), spec("b", b)],
-        &SecurityRole::ALL,
-        1,
-    )?;
     let mut runs = Vec::new();
     for tls in [false, true] {
         let name = if tls { "hosts-tls" } else { "hosts-tcp" };

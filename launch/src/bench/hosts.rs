@@ -11,10 +11,7 @@ use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use vavswarm_plant::scenario::MonthDay;
 
-use crate::netns::{Host as NetHost, Network};
 use crate::output::{print_json, write_json};
-use crate::security::Role;
-use crate::security::certs::{self, Address, HostSpec, Layout};
 use crate::swarm::{Host, SwarmFile};
 
 /// Every router's port (each host is a namespace of its own).
@@ -69,14 +66,8 @@ pub fn run(end: MonthDay, out: &Path, json: bool) -> Result<()> {
     let _ = std::fs::remove_dir_all(out);
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let out = std::path::absolute(out)?;
-    let net = Network::new(2)?;
+    let (net, layout) = super::two_hosts(&out)?;
     let (a, b) = (net.host(0), net.host(1));
-    let layout = Layout::new(out.join("certs"));
-    let spec = |name: &str, host: &NetHost| HostSpec {
-        name: name.into(),
-        addresses: vec![Address::Ip(host.address().into())],
-    };
-    certs::make(&layout, &[spec("a", a), spec("b", b)], &Role::ALL, 1)?;
     eprintln!(
         "bench: {} days of the baseline on one host, then across two network namespaces",
         scenario.run_period.days()

@@ -200,6 +200,27 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
 }
 
+/// Two hosts, `a` and `b`, that are network namespaces on a bridge, and every role's
+/// certificates for them in `out/certs` (`bench hosts`, `bench bus --hosts`). Needs root.
+fn two_hosts(
+    out: &std::path::Path,
+) -> Result<(crate::netns::Network, crate::security::certs::Layout)> {
+    use crate::security::certs::{self, Address, HostSpec, Layout};
+    let net = crate::netns::Network::new(2)?;
+    let layout = Layout::new(std::path::absolute(out)?.join("certs"));
+    let spec = |name: &str, i: usize| HostSpec {
+        name: name.into(),
+        addresses: vec![Address::Ip(net.host(i).address().into())],
+    };
+    certs::make(
+        &layout,
+        &[spec("a", 0), spec("b", 1)],
+        &crate::security::Role::ALL,
+        1,
+    )?;
+    Ok((net, layout))
+}
+
 /// The swarm issue's goal for the lock-step round's p50, µs.
 pub const ROUND_P50_GOAL_US: f64 = 100.0;
 
