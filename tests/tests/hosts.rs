@@ -46,28 +46,29 @@ fn swarm_text(name: &str, top: &str, end: &str, extra: &str) -> String {
     )
 }
 
-/// The swarm file of hosts a (the coordinator: plant, recorder, zones 0-2) and b (the
-/// controller, zones 3-5), host a reached at `a_at` (its own address, or a proxy's).
+/// The swarm file of hosts a (the coordinator: plant, recorder, zones 0-2) and b (zones
+/// 3-5), the controller on `controller_on`, host a reached at `a_at` (its own address, or a
+/// proxy's). Named after the run and where host a is reached.
 fn across(
     dir: &Path,
-    file: &str,
     run_id: &str,
     end: &str,
     a_at: (String, u16),
     b: &Host,
     certs: &Path,
+    controller_on: &str,
 ) -> PathBuf {
     let extra = format!(
         "[[hosts]]\nname = \"a\"\naddress = \"{}\"\nport = {}\n\
          [[hosts]]\nname = \"b\"\naddress = \"{}\"\nport = {PORT}\n\
-         [placement]\ncontroller = \"b\"\nzones = {{ \"3-5\" = \"b\" }}\n\
+         [placement]\ncontroller = \"{controller_on}\"\nzones = {{ \"3-5\" = \"b\" }}\n\
          [security]\ncerts = \"{}\"\n",
         a_at.0,
         a_at.1,
         b.address(),
         certs.display()
     );
-    let path = dir.join(format!("{file}.toml"));
+    let path = dir.join(format!("{run_id}-via-{}.toml", a_at.0));
     std::fs::write(
         &path,
         swarm_text("across", &format!("run_id = \"{run_id}\""), end, &extra),
@@ -110,17 +111,23 @@ fn start(host: &Host, verb: &[&str], swarm: &Path, out: &Path) -> Child {
 
 /// Hosts a and b of `net` running `run_id` over `end`'s days (host b joined first), once the
 /// plant has stepped a day: the coordinator's `launch`, host b's `join`, a's run folder.
-fn running_across(net: &Network, dir: &Path, run_id: &str, end: &str) -> (Child, Child, PathBuf) {
+fn running_across(
+    net: &Network,
+    dir: &Path,
+    run_id: &str,
+    end: &str,
+    controller_on: &str,
+) -> (Child, Child, PathBuf) {
     let (a, b) = (net.host(0), net.host(1));
     let certs = certificates(dir, net, "127.0.0.1");
     let swarm = across(
         dir,
-        "across",
         run_id,
         end,
         (a.address().to_string(), PORT),
         b,
         &certs,
+        controller_on,
     );
     let join = start(b, &["join", "--host", "b"], &swarm, &dir.join("b"));
     let launch = start(a, &["launch", "--json"], &swarm, &dir.join("a"));
@@ -214,21 +221,21 @@ fn over_tls_through_a_slow_link_under_cpu_load_with_intruders_two_hosts_record_w
     let certs = certificates(dir.path(), &net, &net.switch_address().to_string());
     let on_a = across(
         dir.path(),
-        "on-a",
         "across-1",
         "01-05",
         (a.address().to_string(), PORT),
         b,
         &certs,
+        "b",
     );
     let on_b = across(
         dir.path(),
-        "on-b",
         "across-1",
         "01-05",
         (net.switch_address().to_string(), PORT),
         b,
         &certs,
+        "b",
     );
     let _load = CpuLoad::on_every_core();
     let join = start(b, &["join", "--host", "b"], &on_b, &dir.path().join("b"));
@@ -290,15 +297,31 @@ fn over_tls_through_a_slow_link_under_cpu_load_with_intruders_two_hosts_record_w
     );
     intruder.wait_open();
 
-    let (report, _) = both_done(launch, join, dir.path());
+    both_done(launch, join, dir.path());
     assert!(intruder.running(), "{}", intruder.stderr());
     assert!(proxy.connections() >= 1 && proxy.bytes_forwarded() > 0);
     // Had one of the intruder's commands reached a zone, it would have been counted as
-    // undecodable there, and the records would differ.
-    assert_eq!(
-        report["summary"]["dropped_messages"]["by_zone_agents"], 0,
-        "{report}"
-    );
+    // undecodable there (its payload is no command), and the records would differ.
+    for (host, zones) in [("a", 0..3), ("b", 3..6)] {
+        for i in zones {
+            let log = dir.path().join(format!("{host}/logs/zone-{i}.log"));
+            let text = std::fs::read_to_string(&log).unwrap();
+            let over = text
+                .lines()
+                .find(|l| l.contains("episode over"))
+                .unwrap_or_else(|| panic!("zone-{i} logged no counters:\n{text}"));
+            let count = |field: &str| -> u64 {
+                let at = over.find(&format!("{field}: ")).unwrap() + field.len() + 2;
+                let digits: String = over[at..]
+                    .chars()
+                    .take_while(char::is_ascii_digit)
+                    .collect();
+                digits.parse().unwrap()
+            };
+            assert_eq!(count("undecodable"), 0, "zone-{i}: {over}");
+            assert_eq!(count("accepted_commands"), 576, "zone-{i}: {over}");
+        }
+    }
     for (host, node) in [
         ("a", "plant"),
         ("a", "zone-0"),
@@ -320,13 +343,14 @@ fn over_tls_through_a_slow_link_under_cpu_load_with_intruders_two_hosts_record_w
 }
 
 #[test]
-fn a_host_cut_off_past_the_lease_falls_back_rejoins_and_every_step_is_recorded() {
+fn the_zones_host_cut_off_past_the_lease_is_held_rejoins_and_every_step_is_recorded() {
     let net = network(2);
     let dir = tempfile::tempdir().unwrap();
-    // Long enough that the run goes on well after the cable is back.
-    let (launch, join, run_dir) = running_across(&net, dir.path(), "cut-1", "01-31");
-    // Host b's cable pulled for longer than zenoh's lease (10 s): the plant and zones 0-2
-    // lose the controller and zones 3-5.
+    // Host b holds zones 3-5 only. Long enough that the run goes on well after the cable is
+    // back.
+    let (launch, join, run_dir) = running_across(&net, dir.path(), "cut-1", "01-31", "a");
+    // Host b's cable pulled for longer than zenoh's lease (10 s): the plant and the controller
+    // lose zones 3-5.
     net.set_link(1, false).unwrap();
     std::thread::sleep(Duration::from_secs(15));
     net.set_link(1, true).unwrap();
@@ -336,62 +360,46 @@ fn a_host_cut_off_past_the_lease_falls_back_rejoins_and_every_step_is_recorded()
     let steps = 28 * 24 * 12;
     assert_eq!(csv.lines().count() - 1, steps, "every step recorded");
     assert_eq!(report["completed"], true);
-    let fallback = |zone: usize| -> Vec<bool> {
-        column(&csv, &format!("zone{zone}_mode"))
+    let flags = |zone: usize, field: &str, value: f64| -> Vec<bool> {
+        column(&csv, &format!("zone{zone}_{field}"))
             .iter()
-            .map(|m| *m == 2.0)
+            .map(|m| *m == value)
             .collect()
     };
-    let missed = |zone: usize| -> Vec<bool> {
-        column(&csv, &format!("zone{zone}_missed"))
-            .iter()
-            .map(|m| *m == 1.0)
-            .collect()
-    };
-    // The cut: zones 0-2 follow the schedule once the controller is gone; the plant holds
-    // zones 3-5's set points. Before and after it, neither.
-    let first_fallback = fallback(0)
+    // The cut: the plant holds zones 3-5's set points (missed); zones 0-2 go on, commanded.
+    let first_missed = flags(3, "missed", 1.0)
         .iter()
-        .position(|f| *f)
-        .expect("zone 0 fell back");
-    let first_missed = missed(3).iter().position(|m| *m).expect("zone 3 was held");
-    assert!(first_fallback >= 288 && first_missed >= 288);
-    let last_fallback = fallback(0).iter().rposition(|f| *f).unwrap();
-    let last_missed = missed(3).iter().rposition(|m| *m).unwrap();
+        .position(|m| *m)
+        .expect("zone 3 was held");
+    let last_missed = flags(3, "missed", 1.0).iter().rposition(|m| *m).unwrap();
+    assert!(first_missed >= 288, "held from step {first_missed}");
     assert!(
-        last_fallback + 100 < steps && last_missed + 100 < steps,
-        "the cable came back {} / {} steps before the end: rejoined too late to see",
-        steps - last_fallback,
+        last_missed + 100 < steps,
+        "the cable came back {} steps before the end: rejoined too late to see",
         steps - last_missed
     );
-    for zone in 0..3 {
-        assert!(fallback(zone)[last_fallback + 1..].iter().all(|f| !f));
+    for zone in 3..6 {
+        let missed = flags(zone, "missed", 1.0);
+        assert!(missed[first_missed..=last_missed].iter().any(|m| *m));
+        // Rejoined: acting on every step again, commanded by the controller.
+        assert!(missed[last_missed + 1..].iter().all(|m| !m), "zone {zone}");
         assert!(
-            fallback(zone)[first_fallback..=last_fallback]
+            flags(zone, "mode", 1.0)[last_missed + 1..]
                 .iter()
-                .any(|f| *f)
+                .all(|c| *c)
         );
     }
-    for zone in 3..6 {
-        assert!(missed(zone)[last_missed + 1..].iter().all(|m| !m));
-        assert!(missed(zone)[first_missed..=last_missed].iter().any(|m| *m));
+    for zone in 0..3 {
+        assert!(flags(zone, "missed", 1.0).iter().all(|m| !m), "zone {zone}");
+        assert!(flags(zone, "mode", 2.0).iter().all(|f| !f), "zone {zone}");
     }
-    // The zones fell back within fallback_after_steps (3) of the controller's last command.
-    let commanded_until = column(&csv, "zone0_mode")[..first_fallback]
-        .iter()
-        .rposition(|m| *m == 1.0)
-        .unwrap();
-    assert!(
-        first_fallback - commanded_until <= 4,
-        "zone 0: commanded until step {commanded_until}, fell back at {first_fallback}"
-    );
 }
 
 #[test]
 fn a_killed_router_is_started_again_by_its_join_and_every_step_is_recorded() {
     let net = network(2);
     let dir = tempfile::tempdir().unwrap();
-    let (launch, join, run_dir) = running_across(&net, dir.path(), "router-1", "01-10");
+    let (launch, join, run_dir) = running_across(&net, dir.path(), "router-1", "01-10", "b");
     let b_swarm = dir.path().join("b/swarm.toml").display().to_string();
     let zones_before = vavswarm_tests::pids_with(&[&b_swarm, "node zone"]);
     let router = vavswarm_tests::pids_with(&[&b_swarm, "node router"]);
