@@ -285,6 +285,22 @@ impl StepCollector {
     /// Ends `step` at its deadline with what arrived (see [`PartialStep`]). `None` if the step
     /// is already over, or if its site never arrived (no calendar, no zone count); the step
     /// is over either way.
+    /// Gives up every step before `step` undecided: the plant has moved on to `step` (its
+    /// site observation came), so no command for an older step would be applied. What they
+    /// had gathered counts as stale. Returns whether there was such a step.
+    pub fn abandon_before(&mut self, step: u64) -> bool {
+        let Some(&oldest) = self.open.keys().next() else {
+            return false;
+        };
+        if oldest >= step {
+            return false;
+        }
+        let last = self.open.remove(&(step - 1)).map_or(0, |o| o.messages());
+        self.finish(step - 1);
+        self.drops.add(DropReason::Stale, last);
+        true
+    }
+
     pub fn take_partial(&mut self, step: u64) -> Option<PartialStep> {
         if self.done_through.is_some_and(|d| step <= d) {
             return None;
@@ -577,6 +593,28 @@ mod tests {
             (1, 3, 1, 3)
         );
         assert_eq!(c.take_partial(0), None, "over");
+    }
+
+    #[test]
+    fn steps_before_a_newer_site_are_given_up_undecided() {
+        let mut c = StepCollector::new(RUN);
+        // Steps 3 and 5 half in; the plant's site of step 9 comes (it went on without them).
+        c.add_site(site(3));
+        c.add_state(zone(3, 0));
+        c.add_state(zone(5, 1));
+        assert!(!c.abandon_before(3), "nothing before 3");
+        assert!(c.abandon_before(9));
+        assert_eq!(c.drops().stale, 3, "what steps 3 and 5 had gathered");
+        assert_eq!(c.take_partial(5), None, "given up");
+        assert_eq!(c.add_state(zone(5, 2)), None);
+        assert_eq!(c.drops().stale, 4, "late for a step given up");
+        assert!(!c.abandon_before(9), "nothing open any more");
+        // Step 9 itself is collected as usual.
+        assert_eq!(c.add_site(site(9)), None);
+        for z in 0..ZONES - 1 {
+            assert_eq!(c.add_state(zone(9, z)), None);
+        }
+        assert!(c.add_state(zone(9, ZONES - 1)).is_some());
     }
 
     #[test]

@@ -343,14 +343,14 @@ fn over_tls_through_a_slow_link_under_cpu_load_with_intruders_two_hosts_record_w
 }
 
 #[test]
-fn the_zones_host_cut_off_past_the_lease_is_held_rejoins_and_every_step_is_recorded() {
+fn a_host_cut_off_past_the_lease_falls_back_is_held_rejoins_and_every_step_is_recorded() {
     let net = network(2);
     let dir = tempfile::tempdir().unwrap();
-    // Host b holds zones 3-5 only. Long enough that the run goes on well after the cable is
-    // back.
-    let (launch, join, run_dir) = running_across(&net, dir.path(), "cut-1", "01-31", "a");
-    // Host b's cable pulled for longer than zenoh's lease (10 s): the plant and the controller
-    // lose zones 3-5.
+    // Host b holds the controller and zones 3-5. Long enough that the run goes on well after
+    // the cable is back.
+    let (launch, join, run_dir) = running_across(&net, dir.path(), "cut-1", "01-31", "b");
+    // Host b's cable pulled for longer than zenoh's lease (10 s): the plant and zones 0-2
+    // lose the controller and zones 3-5.
     net.set_link(1, false).unwrap();
     std::thread::sleep(Duration::from_secs(15));
     net.set_link(1, true).unwrap();
@@ -366,33 +366,47 @@ fn the_zones_host_cut_off_past_the_lease_is_held_rejoins_and_every_step_is_recor
             .map(|m| *m == value)
             .collect()
     };
-    // The cut: the plant holds zones 3-5's set points (missed); zones 0-2 go on, commanded.
-    let first_missed = flags(3, "missed", 1.0)
-        .iter()
-        .position(|m| *m)
-        .expect("zone 3 was held");
-    let last_missed = flags(3, "missed", 1.0).iter().rposition(|m| *m).unwrap();
-    assert!(first_missed >= 288, "held from step {first_missed}");
+    let window = |flags: &[bool]| -> (usize, usize) {
+        let first = flags.iter().position(|f| *f).expect("a step flagged");
+        (first, flags.iter().rposition(|f| *f).unwrap())
+    };
+    // The cut: zones 0-2 follow the schedule once the controller is gone; the plant holds
+    // zones 3-5's set points. Before and after it, neither.
+    let (first_fallback, last_fallback) = window(&flags(0, "mode", 2.0));
+    let (first_missed, last_missed) = window(&flags(3, "missed", 1.0));
+    assert!(first_fallback >= 288 && first_missed >= 288);
     assert!(
-        last_missed + 100 < steps,
+        last_fallback.max(last_missed) + 100 < steps,
         "the cable came back {} steps before the end: rejoined too late to see",
-        steps - last_missed
+        steps - last_fallback.max(last_missed)
     );
+    for zone in 0..3 {
+        let fallback = flags(zone, "mode", 2.0);
+        assert!(fallback[first_fallback..=last_fallback].iter().any(|f| *f));
+        // Commanded again once the controller is back.
+        assert!(
+            flags(zone, "mode", 1.0)[last_fallback + 1..]
+                .iter()
+                .all(|c| *c),
+            "zone {zone}"
+        );
+        assert!(flags(zone, "missed", 1.0).iter().all(|m| !m), "zone {zone}");
+    }
     for zone in 3..6 {
         let missed = flags(zone, "missed", 1.0);
         assert!(missed[first_missed..=last_missed].iter().any(|m| *m));
-        // Rejoined: acting on every step again, commanded by the controller.
         assert!(missed[last_missed + 1..].iter().all(|m| !m), "zone {zone}");
-        assert!(
-            flags(zone, "mode", 1.0)[last_missed + 1..]
-                .iter()
-                .all(|c| *c)
-        );
     }
-    for zone in 0..3 {
-        assert!(flags(zone, "missed", 1.0).iter().all(|m| !m), "zone {zone}");
-        assert!(flags(zone, "mode", 2.0).iter().all(|f| !f), "zone {zone}");
-    }
+    // Zones 0-2 fell back within fallback_after_steps (3) of the last step they were held
+    // to the controller's last command.
+    let commanded_until = flags(0, "mode", 1.0)[..first_fallback]
+        .iter()
+        .rposition(|c| *c)
+        .unwrap();
+    assert!(
+        first_fallback - commanded_until <= 4,
+        "zone 0: commanded until step {commanded_until}, fell back at {first_fallback}"
+    );
 }
 
 #[test]

@@ -194,6 +194,19 @@ impl StepGatherer {
             let complete = match event {
                 Some(Incoming::Site(site)) => {
                     let step = site.header.as_ref().map(|h| h.step);
+                    // A newer step's site: the plant went on without the open one (its zones
+                    // were held), so waiting for it any longer is waiting for nothing.
+                    if let (Some((open, _)), Some(step)) = (self.oldest_open, step)
+                        && step > open
+                        && self.collector.abandon_before(step)
+                    {
+                        tracing::warn!(
+                            step = open,
+                            newer = step,
+                            "the plant went on: step given up"
+                        );
+                        self.oldest_open = None;
+                    }
                     let done = self.collector.add_site(site);
                     if let (None, Some(step)) = (self.oldest_open, step) {
                         self.oldest_open = Some((step, Instant::now()));

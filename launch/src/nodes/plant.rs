@@ -303,15 +303,16 @@ impl PlantNode {
                     && !self.sitting_out.get(i).copied().unwrap_or(false)
                     && (self.waits == Waits::Deadline || self.presence.present(&names[i]))
             });
-            // A zone waited for a second (alive, silent) is sent its sensors again, and the
-            // controller the site observation: a message put while its router was coming
-            // back (a host's router restarted) can have found no route yet. Both take the
-            // same step again as the same step.
+            // A step waited on for a second (a zone alive but silent): every zone present is
+            // sent its sensors again, and the controller the site observation. A message
+            // put while a router was coming back (a host's router restarted, a cable back)
+            // can have found no route yet: the silent zone's sensors, or the state of a zone
+            // that did answer, which the controller still waits for. Both take the same
+            // step again as the same step.
             if self.barrier && waiting && resent.elapsed() >= RESEND_AFTER {
                 resent = Instant::now();
                 for i in 0..self.zones {
-                    if got[i].is_none()
-                        && self.presence.present(&names[i])
+                    if self.presence.present(&names[i])
                         && let Err(e) = self.bus.put(&Topic::ZoneSensors(i as u32), &sensors[i])
                     {
                         self.error.get_or_insert(e);
