@@ -139,10 +139,15 @@ pub(crate) struct StepGatherer {
     patience: Duration,
     oldest_open: Option<(u64, Instant)>,
     last_heard: Instant,
+    /// Whether a newer step's site gives up the open step (the commanding controller's: the
+    /// plant moves on only once it has this controller's commands or has stopped waiting for
+    /// them). Not the shadows': nobody waits for them, so a newer site can come before the
+    /// last state of a step they are still gathering (the mesh has no order between senders).
+    gives_up_passed_steps: bool,
 }
 
 impl StepGatherer {
-    pub(crate) fn new(swarm: &SwarmFile, run_id: &str) -> Self {
+    pub(crate) fn new(swarm: &SwarmFile, run_id: &str, gives_up_passed_steps: bool) -> Self {
         // Decide a step on partial inputs once this long has passed: half the zones' command
         // wait (deadline runs), or the stall bound (presence runs, where a step is otherwise
         // decided without a zone only once that zone is gone).
@@ -160,6 +165,7 @@ impl StepGatherer {
             patience,
             oldest_open: None,
             last_heard: Instant::now(),
+            gives_up_passed_steps,
         }
     }
 
@@ -197,6 +203,7 @@ impl StepGatherer {
                     // A newer step's site: the plant went on without the open one (its zones
                     // were held), so waiting for it any longer is waiting for nothing.
                     if let (Some((open, _)), Some(step)) = (self.oldest_open, step)
+                        && self.gives_up_passed_steps
                         && step > open
                         && self.collector.abandon_before(step)
                     {
@@ -276,7 +283,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
         &run_dir.join("controller").join("journal.pb"),
     )?;
     let (run_id, mut bus, tx, events) = super::join(swarm, link)?;
-    let mut gatherer = StepGatherer::new(swarm, &run_id);
+    let mut gatherer = StepGatherer::new(swarm, &run_id, true);
     // The last step decided and its commands, to answer a zone that asks again (it started
     // again, or the plant did, or this controller did).
     let mut last: Option<Decided> = None;

@@ -72,7 +72,7 @@ fn finish(run_dir: &Path, shadows: &mut [Shadow]) -> Result<()> {
 pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
     let mut shadows = shadows_of(swarm)?;
     let (run_id, mut bus, tx, events) = super::join(swarm, link)?;
-    let mut gatherer = StepGatherer::new(swarm, &run_id);
+    let mut gatherer = StepGatherer::new(swarm, &run_id, false);
     bus.subscribe(&bus.keys.key(&Topic::Site), tx.clone())?;
     bus.subscribe(&bus.keys.all_zones("state"), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx.clone())?;
