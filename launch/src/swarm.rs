@@ -307,12 +307,15 @@ pub struct Host {
 }
 
 impl Host {
-    /// Its router's zenoh endpoint.
+    /// Its router's zenoh endpoint over plain TCP.
     pub fn endpoint(&self) -> String {
-        match self.address {
-            std::net::IpAddr::V4(a) => format!("tcp/{a}:{}", self.port),
-            std::net::IpAddr::V6(a) => format!("tcp/[{a}]:{}", self.port),
-        }
+        self.endpoint_over("tcp")
+    }
+
+    /// Its router's zenoh endpoint over `protocol` (`tcp`, `tls`).
+    pub fn endpoint_over(&self, protocol: &str) -> String {
+        let address = std::net::SocketAddr::new(self.address, self.port);
+        format!("{protocol}/{address}")
     }
 }
 
@@ -1005,11 +1008,7 @@ impl SwarmFile {
 
     /// The endpoint `host`'s router listens on: TLS when the swarm has certificates.
     pub fn router_endpoint(&self, host: &Host) -> String {
-        let tcp = host.endpoint();
-        match self.tls() {
-            true => tcp.replacen("tcp/", "tls/", 1),
-            false => tcp,
-        }
+        host.endpoint_over(if self.tls() { "tls" } else { "tcp" })
     }
 
     /// The TLS files `role` uses on `host`, when the swarm has certificates.

@@ -99,6 +99,17 @@ where
     }
 }
 
+/// Runs `command` to its end; it must succeed (else the test fails showing its stderr).
+pub fn succeeded(command: &mut std::process::Command) -> std::process::Output {
+    let output = command.output().unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
 /// The `vavswarm` binary of this workspace (built by `cargo test --workspace`).
 pub fn vavswarm() -> std::process::Command {
     std::process::Command::new(vavswarm_exe())
@@ -239,25 +250,20 @@ pub fn csv_difference(got: &str, expected: &str) -> Option<String> {
 /// own: EnergyPlus runs in one process are bit-exact, runs side by side in one process are not.
 pub fn schedule_alone_mj(begin: &str, end: &str) -> f64 {
     let dir = tempfile::tempdir().unwrap();
-    let output = vavswarm()
-        .args([
-            "simulate",
-            "--control",
-            "schedule",
-            "--begin",
-            begin,
-            "--end",
-            end,
-            "--json",
-            "--out",
-        ])
-        .arg(dir.path())
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
+    let output = succeeded(
+        vavswarm()
+            .args([
+                "simulate",
+                "--control",
+                "schedule",
+                "--begin",
+                begin,
+                "--end",
+                end,
+                "--json",
+                "--out",
+            ])
+            .arg(dir.path()),
     );
     let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
     report["energy_mj"]["hvac"].as_f64().unwrap()

@@ -229,16 +229,11 @@ fn a_frozen_dqn_runs_a_day_through_modbus_gateways_and_every_step_is_recorded() 
     )
     .unwrap();
     let trained = dir.path().join("trained");
-    let output = vavswarm()
-        .args(["launch", "--in-process", "--quiet", "--json", "--out"])
-        .arg(&trained)
-        .arg(&train)
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
+    vavswarm_tests::succeeded(
+        vavswarm()
+            .args(["launch", "--in-process", "--quiet", "--json", "--out"])
+            .arg(&trained)
+            .arg(&train),
     );
     let checkpoint = trained.join("checkpoint");
     let controller = format!(

@@ -82,16 +82,11 @@ fn in_process(dir: &Path, end: &str) -> String {
     let file = dir.join("one-process.toml");
     std::fs::write(&file, swarm_text("one-process", "", end, "")).unwrap();
     let out = dir.join("one-process");
-    let output = vavswarm_tests::vavswarm()
-        .args(["launch", "--in-process", "--quiet", "--json", "--out"])
-        .arg(&out)
-        .arg(&file)
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
+    vavswarm_tests::succeeded(
+        vavswarm_tests::vavswarm()
+            .args(["launch", "--in-process", "--quiet", "--json", "--out"])
+            .arg(&out)
+            .arg(&file),
     );
     std::fs::read_to_string(out.join("steps.csv")).unwrap()
 }
@@ -426,6 +421,8 @@ fn a_killed_router_is_started_again_by_its_join_and_every_step_is_recorded() {
         .args(["-9", &router[0].to_string()])
         .status()
         .unwrap();
+    // Well after the kill (a restarted zone would have a new pid by then).
+    vavswarm_tests::wait_for_plant_steps(&run_dir, 3 * 288);
     let zones_after_kill = vavswarm_tests::pids_with(&[&b_swarm, "node zone"]);
     let (report, b_err) = both_done(launch, join, dir.path());
     assert_eq!(report["completed"], true);

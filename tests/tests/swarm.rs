@@ -175,16 +175,11 @@ fn a_killed_zone_process_is_restarted_and_the_records_stay_complete() {
 /// The same two days in this process, undisturbed: the records a swarm must reproduce.
 fn undisturbed(dir: &Path, swarm: &Path) -> (String, serde_json::Value) {
     let out = dir.join("undisturbed");
-    let output = vavswarm()
-        .args(["launch", "--in-process", "--json", "--out"])
-        .arg(&out)
-        .arg(swarm)
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
+    let output = vavswarm_tests::succeeded(
+        vavswarm()
+            .args(["launch", "--in-process", "--json", "--out"])
+            .arg(&out)
+            .arg(swarm),
     );
     let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
     (

@@ -3,7 +3,7 @@
 //! access control, in one run: wall time and the lock-step round's p50/p99 as the plant
 //! waits for it. Needs root and iproute2's `ip` (the namespaces are made and deleted here).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Instant;
 
@@ -150,7 +150,7 @@ pub fn run(end: MonthDay, out: &Path, json: bool) -> Result<()> {
                 String::from_utf8_lossy(&output.stderr)
             );
         }
-        let plant = read_json(&run_dir.join("plant.json"))?;
+        let plant = crate::train::read_json(&run_dir.join("plant.json"))?;
         steps = plant["steps"].as_u64().unwrap_or(0);
         let loopback = runs.first().map_or(seconds, |r| r.seconds);
         let run = HostsRun {
@@ -185,10 +185,4 @@ pub fn run(end: MonthDay, out: &Path, json: bool) -> Result<()> {
     }
     println!("({})", report.placement);
     Ok(())
-}
-
-fn read_json(path: &PathBuf) -> Result<serde_json::Value> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    Ok(serde_json::from_str(&text)?)
 }
