@@ -374,24 +374,45 @@ impl Bus {
     /// path of a lock-step round).
     pub fn put(&self, topic: &Topic, message: &impl Message) -> Result<()> {
         let key = self.keys.key(topic);
-        let mut publishers = self
-            .publishers
-            .lock()
-            .map_err(|_| anyhow!("the bus's publishers were poisoned by a panic"))?;
-        if !publishers.contains_key(&key) {
-            let publisher = self
-                .session
-                .declare_publisher(key.clone())
-                .congestion_control(CongestionControl::Block)
-                .express(true)
-                .wait()
-                .map_err(|e| anyhow!("cannot declare a publisher on {key}: {e}"))?;
-            publishers.insert(key.clone(), publisher);
-        }
+        let publishers = self.declared(std::slice::from_ref(&key))?;
         publishers[&key]
             .put(message.encode_to_vec())
             .wait()
             .map_err(|e| anyhow!("cannot publish on {key}: {e}"))
+    }
+
+    /// Declares now the publishers of `topics` that [`Bus::put`] would otherwise declare at
+    /// its first message on each. A node calls this before it declares itself alive: a
+    /// publisher's declaration takes zenoh's routing lock and goes to every peer, and in
+    /// zenoh 1.10.2 a peer declaring while a later node links to it can deadlock
+    /// (docs/known-issues.md), so in a mesh nothing is declared after the alive token.
+    pub fn declare_publishers(&self, topics: impl IntoIterator<Item = Topic>) -> Result<()> {
+        let keys: Vec<String> = topics.into_iter().map(|t| self.keys.key(&t)).collect();
+        self.declared(&keys).map(drop)
+    }
+
+    /// The publishers, with one declared on each of `keys` that had none.
+    fn declared(
+        &self,
+        keys: &[String],
+    ) -> Result<std::sync::MutexGuard<'_, HashMap<String, Publisher<'static>>>> {
+        let mut publishers = self
+            .publishers
+            .lock()
+            .map_err(|_| anyhow!("the bus's publishers were poisoned by a panic"))?;
+        for key in keys {
+            if !publishers.contains_key(key) {
+                let publisher = self
+                    .session
+                    .declare_publisher(key.clone())
+                    .congestion_control(CongestionControl::Block)
+                    .express(true)
+                    .wait()
+                    .map_err(|e| anyhow!("cannot declare a publisher on {key}: {e}"))?;
+                publishers.insert(key.clone(), publisher);
+            }
+        }
+        Ok(publishers)
     }
 
     /// Delivers every message on `key_expr` (a key of this run, wildcards allowed) to `events`.

@@ -281,6 +281,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
     bus.subscribe(&bus.keys.all_zones("state"), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx.clone())?;
     bus.watch_alive(tx)?;
+    bus.declare_publishers((0..swarm.zones.count).map(Topic::ZoneCommand))?;
     bus.declare_alive(&Role::Controller.name())?;
 
     let (mut decide_us, mut learn_us) = (Vec::new(), Vec::new());

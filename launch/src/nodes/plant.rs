@@ -462,6 +462,14 @@ impl StepHandler for PlantNode {
     }
 }
 
+/// What the stepper (the plant, or the site in its place) publishes, declared before it is
+/// alive ([`crate::bus::Bus::declare_publishers`]).
+pub(crate) fn publishes(zones: u32) -> impl Iterator<Item = Topic> {
+    [Topic::Site, Topic::Record, Topic::Episode]
+        .into_iter()
+        .chain((0..zones).map(Topic::ZoneSensors))
+}
+
 /// Runs the plant node until the episode ends; writes `plant.json` into `run_dir`.
 pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
     let (journal, replay) = Journal::<PlantJournalStep>::open_if(
@@ -474,6 +482,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::RecordAck), tx.clone())?;
     bus.watch_alive(tx)?;
+    bus.declare_publishers(publishes(swarm.zones.count))?;
     bus.declare_alive(&Role::Plant.name())?;
 
     let engine = Engine::find_or_provision()?;

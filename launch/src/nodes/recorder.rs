@@ -362,6 +362,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
         bus.subscribe(&bus.keys.all_zones("command"), tx.clone())?;
     }
     bus.watch_alive(tx)?;
+    bus.declare_publishers([Topic::RecordAck])?;
     bus.declare_alive(&Role::Recorder.name())?;
     // Whoever holds the records this recorder lacks hands them over.
     bus.put(&Topic::RecordAck, &store.ack(true, false))?;

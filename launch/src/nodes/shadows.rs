@@ -77,6 +77,9 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
     bus.subscribe(&bus.keys.all_zones("state"), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx.clone())?;
     bus.watch_alive(tx)?;
+    bus.declare_publishers(shadows.iter().flat_map(|shadow| {
+        (0..swarm.zones.count).map(|zone| Topic::ZoneShadow(zone, shadow.name.clone()))
+    }))?;
     bus.declare_alive(&Role::Shadows.name())?;
     tracing::info!(
         shadows = shadows.len(),

@@ -433,6 +433,7 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
     bus.watch_alive(tx)?;
     let (readings_tx, readings_rx) = std::sync::mpsc::channel();
     bus.subscribe(&bus.keys.all_zones("reading"), readings_tx)?;
+    bus.declare_publishers(super::plant::publishes(swarm.zones.count))?;
     bus.declare_alive(&Role::Site.name())?;
 
     let rt = tokio::runtime::Builder::new_current_thread()

@@ -152,6 +152,12 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, zone: u32, link: &super::Link) -> 
         bus.subscribe(&key, tx.clone())?;
     }
     bus.watch_alive(tx)?;
+    let reads = swarm.has_site().then_some(Topic::ZoneReading(zone));
+    bus.declare_publishers(
+        [Topic::ZoneActuation(zone), Topic::ZoneState(zone)]
+            .into_iter()
+            .chain(reads),
+    )?;
     bus.declare_alive(&Role::Zone(zone).name())?;
 
     let (journal, given) = Journal::<ZoneJournalEntry>::open_if(
