@@ -6,7 +6,7 @@ use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::channel;
+use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -224,6 +224,58 @@ pub fn node_command(name: &str, args: &[String]) -> Result<Command> {
     Ok(command)
 }
 
+/// Waits until mesh node `node`, just started, has declared itself alive (its `alive/<node>`
+/// token, seen through the launcher's own peer) for at most `within`; says why not: it
+/// exited, it never came alive, or the launcher was interrupted.
+fn wait_until_alive(
+    node: &mut Node,
+    events: &Receiver<Incoming>,
+    interrupted: &AtomicBool,
+    within: Duration,
+    log_dir: &Path,
+) -> std::result::Result<(), String> {
+    let deadline = Instant::now() + within;
+    let log = log_dir.join(format!("{}.log", node.name));
+    loop {
+        match events.recv_timeout(Duration::from_millis(20)) {
+            Ok(Incoming::Alive { node: name, alive }) if alive && name == node.name => {
+                return Ok(());
+            }
+            Ok(_) | Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => {
+                return Err("the launcher's watch on the nodes' liveliness ended".into());
+            }
+        }
+        if let Some(status) = node
+            .child
+            .as_mut()
+            .and_then(|c| c.try_wait().ok().flatten())
+        {
+            node.exit = Some(status);
+            node.child = None;
+            return Err(format!(
+                "{} exited ({status}) before it declared itself alive: see {}",
+                node.name,
+                log.display()
+            ));
+        }
+        if interrupted.load(Ordering::SeqCst) {
+            return Err(format!(
+                "interrupted while the mesh was starting (waiting for {})",
+                node.name
+            ));
+        }
+        if Instant::now() >= deadline {
+            return Err(format!(
+                "{} did not come alive within {:.0} s of its start (timeouts.startup_s), so the nodes after it were not started: see {}",
+                node.name,
+                within.as_secs_f64(),
+                log.display()
+            ));
+        }
+    }
+}
+
 fn kill_all(nodes: &mut [Node]) {
     for node in nodes.iter_mut() {
         if let Some(mut child) = node.child.take() {
@@ -411,13 +463,46 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
     // request) goes through its router's or mesh peer's session: no extra connection.
     let (tx, events) = channel();
     let mut watcher = Bus::attach(session, &run_id)?;
+    if mesh {
+        // What the launcher's peer declares, it declares before the first node starts (see
+        // the start below): the watch on the nodes' alive tokens, the stop request's publisher.
+        watcher.watch_alive(tx.clone())?;
+        watcher.declare_publishers([Topic::Episode])?;
+    }
     watcher.subscribe(&watcher.keys.key(&Topic::Site), tx)?;
     let days = swarm.scenario.run_period.days();
     let progress = crate::console::day_progress(days, &run_id, !args.json);
     let first_day = swarm.scenario.run_period.begin.day_of_year();
 
+    // In a mesh each node starts only once the one before it is alive: in zenoh 1.10.2 a peer
+    // declaring (a subscriber, a token) while a later node links to it can deadlock
+    // (docs/known-issues.md), and a node declares nothing once it is alive. The last one is
+    // waited for too: a node stuck in that deadlock never ends on its own.
+    let mut unstarted = None;
     for node in nodes.iter_mut() {
         spawn(node, &logs, &watcher)?;
+        if mesh {
+            let startup = swarm.timeouts.startup();
+            if let Err(why) = wait_until_alive(node, &events, &interrupted, startup, &logs.dir) {
+                unstarted = Some(why);
+                break;
+            }
+        }
+    }
+    if let Some(why) = unstarted {
+        kill_all(&mut nodes);
+        progress.finish_and_clear();
+        if orphaned.load(Ordering::SeqCst) {
+            return Ok(false);
+        }
+        eprintln!("vavswarm: {why}");
+        return report(
+            &run_dir,
+            &nodes,
+            Err(why),
+            args.json,
+            args.baseline.as_deref(),
+        );
     }
     // The node whose end is the run's (none on a host that only joins).
     let plant = nodes.iter().position(|n| n.role == swarm.stepper());
