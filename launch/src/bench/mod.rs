@@ -2,6 +2,7 @@
 
 pub mod bus;
 pub mod gateway;
+pub mod starts;
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -113,6 +114,32 @@ enum BenchWhat {
         #[arg(long)]
         json: bool,
     },
+    /// Whether the swarm starts every time: many short launches, a few at a time, each bounded
+    /// at start-up; how many completed, how many never started (their run folders kept), and
+    /// the start-up time's p50/p99.
+    Starts {
+        /// mesh or router.
+        #[arg(long, value_parser = bus_mode, default_value = "mesh")]
+        bus: BusMode,
+        /// Launches in all.
+        #[arg(long, default_value_t = 1000)]
+        launches: u64,
+        /// Launches run at once.
+        #[arg(long, default_value_t = 3)]
+        at_once: u32,
+        /// Each launch's start-up bound (`timeouts.startup_s`): a node not alive by then
+        /// makes the launch one that never started.
+        #[arg(long, default_value_t = 30.0)]
+        startup_s: f64,
+        /// Last simulated day (MM-DD) of each launch, from 1 January.
+        #[arg(long, default_value = "01-01")]
+        end: MonthDay,
+        /// Where to write the kept runs and `bench-starts.json`.
+        #[arg(long, default_value = "runs/bench-starts")]
+        out: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
     /// The baseline through the whole process swarm vs the same period through the plant alone,
     /// with the p50/p99 wait of one lock-step round.
     Swarm {
@@ -150,6 +177,15 @@ pub fn run(args: BenchArgs) -> Result<()> {
             json,
         } => plant(end, repeat.max(1), &out, json),
         BenchWhat::Swarm { end, out, json } => swarm(end, &out, json),
+        BenchWhat::Starts {
+            bus,
+            launches,
+            at_once,
+            startup_s,
+            end,
+            out,
+            json,
+        } => starts::run(bus, launches, at_once, startup_s, end, &out, json),
         BenchWhat::Gateway {
             protocol,
             steps,
@@ -172,6 +208,15 @@ pub fn run(args: BenchArgs) -> Result<()> {
             json,
         } => dqn(end, steps, &out, json),
         BenchWhat::Maddpg { steps, out, json } => maddpg(steps, &out, json),
+    }
+}
+
+/// A bus named on the command line.
+fn bus_mode(name: &str) -> std::result::Result<BusMode, String> {
+    match name {
+        "mesh" => Ok(BusMode::Mesh),
+        "router" => Ok(BusMode::Router),
+        _ => Err(format!("{name:?}: the buses are mesh and router")),
     }
 }
 
@@ -569,7 +614,17 @@ fn timed_launch(
     dir: &std::path::Path,
     harness: Harness,
 ) -> Result<f64> {
-    let file = crate::swarm::SwarmFile {
+    let file = bench_swarm(scenario, controller, harness)?;
+    timed_launch_of(&file, dir, harness)
+}
+
+/// The swarm file of a bench's launch: `scenario` with `controller`, on the harness's bus.
+fn bench_swarm(
+    scenario: &Scenario,
+    controller: ControllerSpec,
+    harness: Harness,
+) -> Result<crate::swarm::SwarmFile> {
+    Ok(crate::swarm::SwarmFile {
         name: format!("bench-{}", controller.kind()),
         scenario: scenario.clone(),
         controller: ControllerSection::of(controller),
@@ -582,9 +637,18 @@ fn timed_launch(
         },
         durable: !matches!(harness, Harness::Swarm { durable: false, .. }),
         ..toml::from_str("")?
-    };
+    })
+}
+
+/// `file` run by `vavswarm launch` into `dir` (in this process with `Harness::InProcess`):
+/// wall seconds.
+fn timed_launch_of(
+    file: &crate::swarm::SwarmFile,
+    dir: &std::path::Path,
+    harness: Harness,
+) -> Result<f64> {
     let input = dir.with_extension("toml");
-    std::fs::write(&input, toml::to_string_pretty(&file)?)?;
+    std::fs::write(&input, toml::to_string_pretty(file)?)?;
     let t = Instant::now();
     let mut launch = Command::new(std::env::current_exe()?);
     launch
