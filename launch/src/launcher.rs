@@ -86,6 +86,8 @@ struct Node {
     /// The launcher's `supervised/<node>` token: there while the node runs or is due to
     /// start again, so the others wait for it instead of taking it for gone.
     token: Option<zenoh::liveliness::LivelinessToken>,
+    /// Its `ZENOH_RUNTIME` when not the nodes' default (a mesh node's, [`bus::mesh_runtime`]).
+    runtime: Option<String>,
 }
 
 impl Node {
@@ -100,6 +102,7 @@ impl Node {
             restart_at: None,
             exit: None,
             token: None,
+            runtime: None,
         }
     }
 
@@ -186,6 +189,11 @@ fn spawn(node: &mut Node, logs: &Logs, bus: &Bus) -> Result<()> {
         node.token = Some(bus.declare_token(&Topic::Supervised(node.name.clone()))?);
     }
     let mut command = node_command(&node.name, &node.args)?;
+    if let Some(runtime) = &node.runtime
+        && std::env::var_os("ZENOH_RUNTIME").is_none()
+    {
+        command.env("ZENOH_RUNTIME", runtime);
+    }
     command.stdout(Stdio::piped()).stderr(Stdio::piped());
     let mut child = command
         .spawn()
@@ -450,7 +458,11 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
             // restarted (docs/known-issues.md).
             Role::Site => Restart::Never,
         };
-        nodes.push(Node::new(role, args, restart));
+        let mut node = Node::new(role, args, restart);
+        if mesh {
+            node.runtime = Some(bus::mesh_runtime(1 + listens.len()));
+        }
+        nodes.push(node);
     }
 
     let logs = Logs {

@@ -247,6 +247,17 @@ pub fn mesh_nodes(host: &str, ids: Vec<String>) -> Result<Vec<MeshPeer>> {
         .collect())
 }
 
+/// The `ZENOH_RUNTIME` of a mesh node in a mesh of `peers` sessions (the launcher's and the
+/// nodes'): a receiving thread for each link it can have, and one more. In zenoh 1.10.2 a
+/// low-latency send made while declaring holds the routing lock and can wait on a task of
+/// the receiving runtime; with one receiving thread, that thread blocked on the same lock
+/// (handling a peer's declaration) deadlocked the node at start-up (docs/known-issues.md).
+/// With a thread for every link, one is always free. (A router's client has one link: it
+/// keeps the single thread the lock-step round prefers, `launcher::node_command`.)
+pub fn mesh_runtime(peers: usize) -> String {
+    format!("(rx: (worker_threads: {}))", peers.max(1))
+}
+
 /// The flags that put node `index` of `nodes` into a mesh: where it listens, and a `--peer`
 /// for `first` (the launcher's peer) and for every node started before it.
 pub fn mesh_flags(first: &MeshPeer, nodes: &[MeshPeer], index: usize) -> Vec<String> {
