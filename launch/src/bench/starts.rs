@@ -68,7 +68,6 @@ fn started_at(dir: &Path) -> Option<jiff::Timestamp> {
     line.split_whitespace().next()?.parse().ok()
 }
 
-#[allow(clippy::too_many_arguments)]
 pub fn run(
     bus: BusMode,
     launches: u64,
@@ -126,7 +125,7 @@ pub fn run(
                             // Only the launches that went wrong are kept.
                             let _ = std::fs::remove_dir_all(&dir);
                             let _ = std::fs::remove_file(dir.with_extension("toml"));
-                            if done % 50 == 0 {
+                            if done.is_multiple_of(50) {
                                 eprintln!("  {done} of {launches} launched");
                             }
                         }
