@@ -488,24 +488,31 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
 
     // In a mesh each node starts only once the one before it is alive: in zenoh 1.10.2 a peer
     // declaring (a subscriber, a token) while a later node links to it can deadlock
-    // (docs/known-issues.md), and a node declares nothing once it is alive. The last one is
-    // waited for too: a node stuck in that deadlock never ends on its own.
+    // (docs/experiments/mesh.md), and a node declares nothing once it is alive; the other half
+    // of the way round it is each node's receiving threads (`bus::mesh_runtime`). The last
+    // node is waited for too: a node stuck in that deadlock never ends on its own.
     let mut unstarted = None;
     for node in nodes.iter_mut() {
         spawn(node, &logs, &watcher)?;
         if mesh {
             let startup = swarm.timeouts.startup();
             if let Err(why) = wait_until_alive(node, &events, &interrupted, startup, &logs.dir) {
-                unstarted = Some(why);
+                unstarted = Some((why, node.name.clone()));
                 break;
             }
         }
     }
-    if let Some(why) = unstarted {
+    if let Some((why, name)) = unstarted {
         kill_all(&mut nodes);
         progress.finish_and_clear();
         if orphaned.load(Ordering::SeqCst) {
             return Ok(false);
+        }
+        // The node's own last words, as for a plant that did not complete.
+        let log = std::fs::read_to_string(logs.dir.join(format!("{name}.log"))).unwrap_or_default();
+        let tail: Vec<&str> = log.lines().rev().take(3).collect();
+        for line in tail.into_iter().rev() {
+            eprintln!("[{name:>10}] {line}");
         }
         eprintln!("vavswarm: {why}");
         return report(

@@ -251,7 +251,7 @@ pub fn mesh_nodes(host: &str, ids: Vec<String>) -> Result<Vec<MeshPeer>> {
 /// nodes'): a receiving thread for each link it can have, and one more. In zenoh 1.10.2 a
 /// low-latency send made while declaring holds the routing lock and can wait on a task of
 /// the receiving runtime; with one receiving thread, that thread blocked on the same lock
-/// (handling a peer's declaration) deadlocked the node at start-up (docs/known-issues.md).
+/// (handling a peer's declaration) deadlocked the node at start-up (docs/experiments/mesh.md).
 /// With a thread for every link, one is always free. (A router's client has one link: it
 /// keeps the single thread the lock-step round prefers, `launcher::node_command`.)
 pub fn mesh_runtime(peers: usize) -> String {
@@ -396,7 +396,7 @@ impl Bus {
     /// its first message on each. A node calls this before it declares itself alive: a
     /// publisher's declaration takes zenoh's routing lock and goes to every peer, and in
     /// zenoh 1.10.2 a peer declaring while a later node links to it can deadlock
-    /// (docs/known-issues.md), so in a mesh nothing is declared after the alive token.
+    /// (docs/experiments/mesh.md), so in a mesh nothing is declared after the alive token.
     pub fn declare_publishers(&self, topics: impl IntoIterator<Item = Topic>) -> Result<()> {
         let keys: Vec<String> = topics.into_iter().map(|t| self.keys.key(&t)).collect();
         self.declared(&keys).map(drop)
