@@ -357,6 +357,8 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
     std::fs::create_dir_all(&log_dir)
         .with_context(|| format!("cannot create {}", log_dir.display()))?;
     let resolved = run_dir.join("swarm.toml");
+    // The run folder records the bus the run had, default or not.
+    swarm.bus.mode = Some(swarm.bus_mode());
     std::fs::write(&resolved, toml::to_string_pretty(&swarm)?)
         .with_context(|| format!("cannot write {}", resolved.display()))?;
 
@@ -410,7 +412,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         .filter(|role| swarm.host_of(role).cloned() == here)
         .collect();
 
-    let mesh = swarm.bus.mode == BusMode::Mesh;
+    let mesh = swarm.bus_mode() == BusMode::Mesh;
     // In a mesh the launcher is a peer too, and each node listens on a loopback port of its
     // own (the same one when it restarts) and links to the launcher and to every node started
     // before it.

@@ -76,12 +76,13 @@ fn default_name() -> String {
 #[serde(rename_all = "lowercase")]
 pub enum BusMode {
     /// Every node a client of one router the launcher starts: outside gateways and
-    /// controllers join by connecting to it.
-    #[default]
+    /// controllers join by connecting to it. The bus of a swarm across `[[hosts]]`.
     Router,
     /// Every node a zenoh peer linked to every other (a full mesh over loopback TCP ports the
     /// launcher hands out; no router hop, no scouting): the round about half as long. Outside sessions
-    /// join as clients of the launcher's endpoint, as with the router.
+    /// join as clients of the launcher's endpoint, as with the router. The default on one
+    /// host.
+    #[default]
     Mesh,
 }
 
@@ -89,9 +90,10 @@ pub enum BusMode {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BusConfig {
-    /// Router (the default) or mesh.
-    #[serde(default)]
-    pub mode: BusMode,
+    /// Mesh or router; unset, the mesh on one host and routers across `[[hosts]]`
+    /// ([`SwarmFile::bus_mode`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mode: Option<BusMode>,
     /// Loopback address of the router the launcher starts.
     #[serde(default = "default_host")]
     pub host: String,
@@ -120,7 +122,7 @@ fn default_host() -> String {
 impl Default for BusConfig {
     fn default() -> Self {
         BusConfig {
-            mode: BusMode::default(),
+            mode: None,
             host: default_host(),
             port: 0,
             insecure: false,
@@ -832,7 +834,7 @@ impl SwarmFile {
                 "run_id: a swarm across hosts needs a run id every host shares; set run_id = \"...\" in the file"
             );
         }
-        if self.bus.mode == BusMode::Mesh {
+        if self.bus.mode == Some(BusMode::Mesh) {
             bail!(
                 "bus.mode: a swarm across hosts runs on routers (one a host); set mode = \"router\""
             );
@@ -1119,6 +1121,16 @@ impl SwarmFile {
         roles
     }
 
+    /// The bus the swarm runs on: `bus.mode`, or unset the mesh on one host and routers
+    /// across `[[hosts]]` (a mesh spans one host only).
+    pub fn bus_mode(&self) -> BusMode {
+        self.bus.mode.unwrap_or(if self.hosts.is_empty() {
+            BusMode::default()
+        } else {
+            BusMode::Router
+        })
+    }
+
     /// The node that paces the steps: the plant, or the site with gateway zones.
     pub fn stepper(&self) -> Role {
         if self.has_site() {
@@ -1216,6 +1228,23 @@ mod tests {
                 _ => assert_eq!(spec, ControllerSpec::of_kind(kind).unwrap()),
             }
         }
+    }
+
+    #[test]
+    fn the_bus_is_the_mesh_on_one_host_and_routers_across_hosts() {
+        let one: SwarmFile = toml::from_str("").unwrap();
+        assert_eq!(one.bus_mode(), BusMode::Mesh);
+        let router: SwarmFile = toml::from_str("[bus]\nmode = \"router\"\n").unwrap();
+        assert_eq!(router.bus_mode(), BusMode::Router);
+        let hosts = "run_id = \"r-1\"\n[[hosts]]\nname = \"a\"\naddress = \"127.0.0.1\"\nport = 17447\n\
+                     [[hosts]]\nname = \"b\"\naddress = \"127.0.0.2\"\nport = 17448\n";
+        let across: SwarmFile = toml::from_str(hosts).unwrap();
+        across.validate().unwrap();
+        assert_eq!(across.bus_mode(), BusMode::Router);
+        let meshed: SwarmFile =
+            toml::from_str(&format!("{hosts}[bus]\nmode = \"mesh\"\n")).unwrap();
+        let err = meshed.validate().unwrap_err().to_string();
+        assert!(err.contains("bus.mode"), "{err}");
     }
 
     #[test]

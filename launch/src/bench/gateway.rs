@@ -138,7 +138,7 @@ pub fn run(protocol: &str, steps: u64, speed: f64, out: &Path, json: bool) -> Re
         scenario: swarm.scenario.clone(),
         controller: crate::swarm::ControllerSection::of(ControllerSpec::default()),
         bus: crate::swarm::BusConfig {
-            mode: BusMode::Router,
+            mode: Some(BusMode::Router),
             ..Default::default()
         },
         ..toml::from_str("")?

@@ -364,7 +364,7 @@ struct SwarmBench {
     plant_alone_s: f64,
     goal_ratio: f64,
     goal_p50_us: f64,
-    /// The swarm on each bus: the mesh, then through the router (the default), then the
+    /// The swarm on each bus: the mesh (the default), then through the router, then the
     /// router without journals or the record backlog.
     swarms: Vec<SwarmRun>,
 }
@@ -447,7 +447,7 @@ fn swarm(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
     let (steps, alone_s) = plant_alone(&engine, &prepared, out.join("alone"))?;
     eprintln!("  plant alone   {alone_s:.2} s");
     let mut swarms = Vec::new();
-    // The mesh, the router (the default), and the router without journals or the record
+    // The mesh (the default), the router, and the router without journals or the record
     // backlog: what durability costs the round.
     let runs = [
         (BusMode::Mesh, true),
@@ -630,8 +630,8 @@ fn bench_swarm(
         controller: ControllerSection::of(controller),
         bus: crate::swarm::BusConfig {
             mode: match harness {
-                Harness::Swarm { bus, .. } => bus,
-                Harness::InProcess => BusMode::default(),
+                Harness::Swarm { bus, .. } => Some(bus),
+                Harness::InProcess => None,
             },
             ..Default::default()
         },
