@@ -6,7 +6,7 @@ use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::channel;
+use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -87,6 +87,8 @@ struct Node {
     /// The launcher's `supervised/<node>` token: there while the node runs or is due to
     /// start again, so the others wait for it instead of taking it for gone.
     token: Option<zenoh::liveliness::LivelinessToken>,
+    /// Its `ZENOH_RUNTIME` when not the nodes' default (a mesh node's, [`bus::mesh_runtime`]).
+    runtime: Option<String>,
 }
 
 impl Node {
@@ -101,6 +103,7 @@ impl Node {
             restart_at: None,
             exit: None,
             token: None,
+            runtime: None,
         }
     }
 
@@ -187,6 +190,11 @@ fn spawn(node: &mut Node, logs: &Logs, bus: &Bus) -> Result<()> {
         node.token = Some(bus.declare_token(&Topic::Supervised(node.name.clone()))?);
     }
     let mut command = node_command(&node.name, &node.args)?;
+    if let Some(runtime) = &node.runtime
+        && std::env::var_os("ZENOH_RUNTIME").is_none()
+    {
+        command.env("ZENOH_RUNTIME", runtime);
+    }
     command.stdout(Stdio::piped()).stderr(Stdio::piped());
     let mut child = command
         .spawn()
@@ -236,6 +244,58 @@ pub fn node_command_in(namespace: Option<&str>, name: &str, args: &[String]) -> 
     #[cfg(unix)]
     std::os::unix::process::CommandExt::process_group(&mut command, 0);
     Ok(command)
+}
+
+/// Waits until mesh node `node`, just started, has declared itself alive (its `alive/<node>`
+/// token, seen through the launcher's own peer) for at most `within`; says why not: it
+/// exited, it never came alive, or the launcher was interrupted.
+fn wait_until_alive(
+    node: &mut Node,
+    events: &Receiver<Incoming>,
+    interrupted: &AtomicBool,
+    within: Duration,
+    log_dir: &Path,
+) -> std::result::Result<(), String> {
+    let deadline = Instant::now() + within;
+    let log = log_dir.join(format!("{}.log", node.name));
+    loop {
+        match events.recv_timeout(Duration::from_millis(20)) {
+            Ok(Incoming::Alive { node: name, alive }) if alive && name == node.name => {
+                return Ok(());
+            }
+            Ok(_) | Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => {
+                return Err("the launcher's watch on the nodes' liveliness ended".into());
+            }
+        }
+        if let Some(status) = node
+            .child
+            .as_mut()
+            .and_then(|c| c.try_wait().ok().flatten())
+        {
+            node.exit = Some(status);
+            node.child = None;
+            return Err(format!(
+                "{} exited ({status}) before it declared itself alive: see {}",
+                node.name,
+                log.display()
+            ));
+        }
+        if interrupted.load(Ordering::SeqCst) {
+            return Err(format!(
+                "interrupted while the mesh was starting (waiting for {})",
+                node.name
+            ));
+        }
+        if Instant::now() >= deadline {
+            return Err(format!(
+                "{} did not come alive within {:.0} s of its start (timeouts.startup_s), so the nodes after it were not started: see {}",
+                node.name,
+                within.as_secs_f64(),
+                log.display()
+            ));
+        }
+    }
 }
 
 fn kill_all(nodes: &mut [Node]) {
@@ -311,6 +371,8 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
     std::fs::create_dir_all(&log_dir)
         .with_context(|| format!("cannot create {}", log_dir.display()))?;
     let resolved = run_dir.join("swarm.toml");
+    // The run folder records the bus the run had, default or not.
+    swarm.bus.mode = Some(swarm.bus_mode());
     std::fs::write(&resolved, toml::to_string_pretty(&swarm)?)
         .with_context(|| format!("cannot write {}", resolved.display()))?;
 
@@ -364,7 +426,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         .filter(|role| swarm.host_of(role).cloned() == here)
         .collect();
 
-    let mesh = swarm.bus.mode == BusMode::Mesh;
+    let mesh = swarm.bus_mode() == BusMode::Mesh;
     // In a mesh the launcher is a peer too, and each node listens on a loopback port of its
     // own (the same one when it restarts) and links to the launcher and to every node started
     // before it.
@@ -430,17 +492,61 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
             // restarted (docs/known-issues.md).
             Role::Site => Restart::Never,
         };
-        nodes.push(Node::new(role, args, restart));
+        let mut node = Node::new(role, args, restart);
+        if mesh {
+            node.runtime = Some(bus::mesh_runtime(1 + listens.len()));
+        }
+        nodes.push(node);
     }
 
     let (tx, events) = channel();
+    if mesh {
+        // What the launcher's peer declares, it declares before the first node starts (see
+        // the start below): the watch on the nodes' alive tokens, the stop request's publisher.
+        watcher.watch_alive(tx.clone())?;
+        watcher.declare_publishers([Topic::Episode])?;
+    }
     watcher.subscribe(&watcher.keys.key(&Topic::Site), tx)?;
     let days = swarm.scenario.run_period.days();
     let progress = crate::console::day_progress(days, &run_id, !args.json);
     let first_day = swarm.scenario.run_period.begin.day_of_year();
 
+    // In a mesh each node starts only once the one before it is alive: in zenoh 1.10.2 a peer
+    // declaring (a subscriber, a token) while a later node links to it can deadlock
+    // (docs/experiments/mesh.md), and a node declares nothing once it is alive; the other half
+    // of the way round it is each node's receiving threads (`bus::mesh_runtime`). The last
+    // node is waited for too: a node stuck in that deadlock never ends on its own.
+    let mut unstarted = None;
     for node in nodes.iter_mut() {
         spawn(node, &logs, &watcher)?;
+        if mesh {
+            let startup = swarm.timeouts.startup();
+            if let Err(why) = wait_until_alive(node, &events, &interrupted, startup, &logs.dir) {
+                unstarted = Some((why, node.name.clone()));
+                break;
+            }
+        }
+    }
+    if let Some((why, name)) = unstarted {
+        kill_all(&mut nodes);
+        progress.finish_and_clear();
+        if orphaned.load(Ordering::SeqCst) {
+            return Ok(false);
+        }
+        // The node's own last words, as for a plant that did not complete.
+        let log = std::fs::read_to_string(logs.dir.join(format!("{name}.log"))).unwrap_or_default();
+        let tail: Vec<&str> = log.lines().rev().take(3).collect();
+        for line in tail.into_iter().rev() {
+            eprintln!("[{name:>10}] {line}");
+        }
+        eprintln!("vavswarm: {why}");
+        return report(
+            &run_dir,
+            &nodes,
+            Err(why),
+            args.json,
+            args.baseline.as_deref(),
+        );
     }
     // The node whose end is the run's (none on a host that only joins).
     let plant = nodes.iter().position(|n| n.role == swarm.stepper());

@@ -3,6 +3,7 @@
 pub mod bus;
 pub mod gateway;
 pub mod hosts;
+pub mod starts;
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -132,6 +133,32 @@ enum BenchWhat {
         #[arg(long)]
         json: bool,
     },
+    /// Whether the swarm starts every time: many short launches, a few at a time, each bounded
+    /// at start-up; how many completed, how many never started (their run folders kept), and
+    /// the start-up time's p50/p99.
+    Starts {
+        /// The bus the launches run on.
+        #[arg(long, value_enum, default_value_t = BusMode::Mesh)]
+        bus: BusMode,
+        /// Launches in all.
+        #[arg(long, default_value_t = 1000)]
+        launches: u64,
+        /// Launches run at once.
+        #[arg(long, default_value_t = 3)]
+        at_once: u32,
+        /// Each launch's start-up bound (`timeouts.startup_s`): a node not alive by then
+        /// makes the launch one that never started.
+        #[arg(long, default_value_t = 30.0)]
+        startup_s: f64,
+        /// Last simulated day (MM-DD) of each launch, from 1 January.
+        #[arg(long, default_value = "01-01")]
+        end: MonthDay,
+        /// Where to write the kept runs and `bench-starts.json`.
+        #[arg(long, default_value = "runs/bench-starts")]
+        out: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
     /// The baseline through the whole process swarm vs the same period through the plant alone,
     /// with the p50/p99 wait of one lock-step round.
     Swarm {
@@ -170,6 +197,15 @@ pub fn run(args: BenchArgs) -> Result<()> {
         } => plant(end, repeat.max(1), &out, json),
         BenchWhat::Swarm { end, out, json } => swarm(end, &out, json),
         BenchWhat::Hosts { end, out, json } => hosts::run(end, &out, json),
+        BenchWhat::Starts {
+            bus,
+            launches,
+            at_once,
+            startup_s,
+            end,
+            out,
+            json,
+        } => starts::run(bus, launches, at_once, startup_s, end, &out, json),
         BenchWhat::Gateway {
             protocol,
             steps,
@@ -365,7 +401,7 @@ struct SwarmBench {
     plant_alone_s: f64,
     goal_ratio: f64,
     goal_p50_us: f64,
-    /// The swarm on each bus: the mesh, then through the router (the default), then the
+    /// The swarm on each bus: the mesh (the default), then through the router, then the
     /// router without journals or the record backlog.
     swarms: Vec<SwarmRun>,
 }
@@ -448,7 +484,7 @@ fn swarm(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
     let (steps, alone_s) = plant_alone(&engine, &prepared, out.join("alone"))?;
     eprintln!("  plant alone   {alone_s:.2} s");
     let mut swarms = Vec::new();
-    // The mesh, the router (the default), and the router without journals or the record
+    // The mesh (the default), the router, and the router without journals or the record
     // backlog: what durability costs the round.
     let runs = [
         (BusMode::Mesh, true),
@@ -615,22 +651,41 @@ fn timed_launch(
     dir: &std::path::Path,
     harness: Harness,
 ) -> Result<f64> {
-    let file = crate::swarm::SwarmFile {
+    let file = bench_swarm(scenario, controller, harness)?;
+    timed_launch_of(&file, dir, harness)
+}
+
+/// The swarm file of a bench's launch: `scenario` with `controller`, on the harness's bus.
+fn bench_swarm(
+    scenario: &Scenario,
+    controller: ControllerSpec,
+    harness: Harness,
+) -> Result<crate::swarm::SwarmFile> {
+    Ok(crate::swarm::SwarmFile {
         name: format!("bench-{}", controller.kind()),
         scenario: scenario.clone(),
         controller: ControllerSection::of(controller),
         bus: crate::swarm::BusConfig {
             mode: match harness {
-                Harness::Swarm { bus, .. } => bus,
-                Harness::InProcess => BusMode::default(),
+                Harness::Swarm { bus, .. } => Some(bus),
+                Harness::InProcess => None,
             },
             ..Default::default()
         },
         durable: !matches!(harness, Harness::Swarm { durable: false, .. }),
         ..toml::from_str("")?
-    };
+    })
+}
+
+/// `file` run by `vavswarm launch` into `dir` (in this process with `Harness::InProcess`):
+/// wall seconds.
+fn timed_launch_of(
+    file: &crate::swarm::SwarmFile,
+    dir: &std::path::Path,
+    harness: Harness,
+) -> Result<f64> {
     let input = dir.with_extension("toml");
-    std::fs::write(&input, toml::to_string_pretty(&file)?)?;
+    std::fs::write(&input, toml::to_string_pretty(file)?)?;
     let t = Instant::now();
     let mut launch = Command::new(std::env::current_exe()?);
     launch

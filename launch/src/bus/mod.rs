@@ -267,6 +267,17 @@ pub fn mesh_nodes(host: &str, ids: Vec<String>) -> Result<Vec<MeshPeer>> {
         .collect())
 }
 
+/// The `ZENOH_RUNTIME` of a mesh node in a mesh of `peers` sessions (the launcher's and the
+/// nodes'): a receiving thread for each link it can have, and one more. In zenoh 1.10.2 a
+/// low-latency send made while declaring holds the routing lock and can wait on a task of
+/// the receiving runtime; with one receiving thread, that thread blocked on the same lock
+/// (handling a peer's declaration) deadlocked the node at start-up (docs/experiments/mesh.md).
+/// With a thread for every link, one is always free. (A router's client has one link: it
+/// keeps the single thread the lock-step round prefers, `launcher::node_command`.)
+pub fn mesh_runtime(peers: usize) -> String {
+    format!("(rx: (worker_threads: {}))", peers.max(1))
+}
+
 /// The flags that put node `index` of `nodes` into a mesh: where it listens, and a `--peer`
 /// for `first` (the launcher's peer) and for every node started before it.
 pub fn mesh_flags(first: &MeshPeer, nodes: &[MeshPeer], index: usize) -> Vec<String> {
@@ -403,24 +414,45 @@ impl Bus {
     /// path of a lock-step round).
     pub fn put(&self, topic: &Topic, message: &impl Message) -> Result<()> {
         let key = self.keys.key(topic);
-        let mut publishers = self
-            .publishers
-            .lock()
-            .map_err(|_| anyhow!("the bus's publishers were poisoned by a panic"))?;
-        if !publishers.contains_key(&key) {
-            let publisher = self
-                .session
-                .declare_publisher(key.clone())
-                .congestion_control(CongestionControl::Block)
-                .express(true)
-                .wait()
-                .map_err(|e| anyhow!("cannot declare a publisher on {key}: {e}"))?;
-            publishers.insert(key.clone(), publisher);
-        }
+        let publishers = self.declared(std::slice::from_ref(&key))?;
         publishers[&key]
             .put(message.encode_to_vec())
             .wait()
             .map_err(|e| anyhow!("cannot publish on {key}: {e}"))
+    }
+
+    /// Declares now the publishers of `topics` that [`Bus::put`] would otherwise declare at
+    /// its first message on each. A node calls this before it declares itself alive: a
+    /// publisher's declaration takes zenoh's routing lock and goes to every peer, and in
+    /// zenoh 1.10.2 a peer declaring while a later node links to it can deadlock
+    /// (docs/experiments/mesh.md), so in a mesh nothing is declared after the alive token.
+    pub fn declare_publishers(&self, topics: impl IntoIterator<Item = Topic>) -> Result<()> {
+        let keys: Vec<String> = topics.into_iter().map(|t| self.keys.key(&t)).collect();
+        self.declared(&keys).map(drop)
+    }
+
+    /// The publishers, with one declared on each of `keys` that had none.
+    fn declared(
+        &self,
+        keys: &[String],
+    ) -> Result<std::sync::MutexGuard<'_, HashMap<String, Publisher<'static>>>> {
+        let mut publishers = self
+            .publishers
+            .lock()
+            .map_err(|_| anyhow!("the bus's publishers were poisoned by a panic"))?;
+        for key in keys {
+            if !publishers.contains_key(key) {
+                let publisher = self
+                    .session
+                    .declare_publisher(key.clone())
+                    .congestion_control(CongestionControl::Block)
+                    .express(true)
+                    .wait()
+                    .map_err(|e| anyhow!("cannot declare a publisher on {key}: {e}"))?;
+                publishers.insert(key.clone(), publisher);
+            }
+        }
+        Ok(publishers)
     }
 
     /// Delivers every message on `key_expr` (a key of this run, wildcards allowed) to `events`.
