@@ -26,6 +26,9 @@ use crate::swarm::SwarmFile;
 
 const IDLE_EXIT: Duration = Duration::from_secs(600);
 
+/// How often a recorder that has heard no record since it started asks for them again.
+const RESUME_AGAIN: Duration = Duration::from_millis(250);
+
 /// The KPI settings of the swarm's building.
 fn kpi_config(swarm: &SwarmFile) -> KpiConfig {
     let plan = FloorPlan::builtin(&swarm.scenario.plan)
@@ -364,8 +367,12 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
     bus.watch_alive(tx)?;
     bus.declare_publishers([Topic::RecordAck])?;
     bus.declare_alive(&Role::Recorder.name())?;
-    // Whoever holds the records this recorder lacks hands them over.
+    // Whoever holds the records this recorder lacks hands them over. Said again until the first
+    // of them comes: on the mesh a restarted recorder's first word can go out before the nodes that
+    // dial it have dialled again, and a plant that never hears it never sends the records
+    // put while the recorder was away.
     bus.put(&Topic::RecordAck, &store.ack(true, false))?;
+    let mut resume_said = Some(Instant::now());
 
     let mut presence = Presence::default();
     let mut undecodable = 0u64;
@@ -393,8 +400,14 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
         }
         // No spinning here (unlike the nodes of the round): a record is on no one's critical
         // path, and a spinning recorder took CPU from the nodes that are.
+        if resume_said.is_some_and(|at| at.elapsed() >= RESUME_AGAIN) {
+            bus.put(&Topic::RecordAck, &store.ack(true, false))?;
+            resume_said = Some(Instant::now());
+        }
         let wait = if stop.is_some() {
             Duration::from_millis(50)
+        } else if resume_said.is_some() {
+            RESUME_AGAIN
         } else {
             IDLE_EXIT
         };
@@ -411,7 +424,14 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
             Err(_) => break,
         };
         match event {
-            Incoming::Record(record) => store.add(record)?,
+            Incoming::Record(record) => {
+                let gap = (store.next, store.lost.len());
+                store.add(record)?;
+                // Answered: the first record it lacked came, or word that it is lost.
+                if (store.next, store.lost.len()) != gap {
+                    resume_said = None;
+                }
+            }
             Incoming::Command(zone, command) if zone == command.zone => {
                 if let Some(shadows) = &mut shadows {
                     shadows.commanding(&command)?;
