@@ -310,6 +310,23 @@ mod tests {
             .is_err()
         );
         let sleeper = a.command("sleep").arg("600").spawn().unwrap();
+        // `ip netns exec` enters the namespace after the spawn returns: wait until it is in
+        // (a process not yet in when the namespace goes is not one the drop can find).
+        let inside = |pid: u32| {
+            ip(&["netns", "pids", a.namespace()])
+                .unwrap()
+                .split_whitespace()
+                .any(|p| p == pid.to_string())
+        };
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+        while !inside(sleeper.id()) {
+            assert!(
+                std::time::Instant::now() < deadline,
+                "sleep never entered {}",
+                a.namespace()
+            );
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
         drop(listener);
         drop(net);
         let list = ip(&["netns", "list"]).unwrap();
