@@ -203,8 +203,13 @@ pub fn wait_for_plant_steps(run_dir: &Path, steps: u64) {
 /// The last lines of each node's log in `run_dir`, for a failing test to show what happened
 /// (the run folder goes with the test's temporary folder).
 pub fn log_tails(run_dir: &Path) -> String {
+    file_tails(&run_dir.join("logs"), 4)
+}
+
+/// The last `lines` lines of every file in folder `dir`, each under its path.
+pub fn file_tails(dir: &Path, lines: usize) -> String {
     let mut tails = String::new();
-    let mut logs: Vec<_> = std::fs::read_dir(run_dir.join("logs"))
+    let mut logs: Vec<_> = std::fs::read_dir(dir)
         .into_iter()
         .flatten()
         .flatten()
@@ -213,9 +218,9 @@ pub fn log_tails(run_dir: &Path) -> String {
     logs.sort();
     for log in logs {
         let text = std::fs::read_to_string(&log).unwrap_or_default();
-        let lines: Vec<&str> = text.lines().collect();
+        let all: Vec<&str> = text.lines().collect();
         tails.push_str(&format!("== {}\n", log.display()));
-        for line in &lines[lines.len().saturating_sub(4)..] {
+        for line in &all[all.len().saturating_sub(lines)..] {
             tails.push_str(line);
             tails.push('\n');
         }

@@ -672,7 +672,14 @@ fn the_bus_bench_times_every_exchange_of_both_buses_and_across_hosts() {
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&output.stderr);
-    assert!(output.status.success(), "{text}");
+    if !output.status.success() {
+        // The nodes' own words, from each bench's folder of logs.
+        let logs: String = ["mesh", "router", "hosts-tcp", "hosts-tls"]
+            .iter()
+            .map(|bench| vavswarm_tests::file_tails(&out.join(bench), 6))
+            .collect();
+        panic!("{text}\n{logs}");
+    }
     let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
     let runs = report["runs"].as_array().unwrap();
     let buses: Vec<(&str, &str)> = runs

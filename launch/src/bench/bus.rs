@@ -34,6 +34,11 @@ use crate::security::certs::Layout;
 use crate::security::zenoh_tls::TlsFiles;
 use crate::swarm::{BusConfig, BusMode};
 
+/// How long the bench waits for its answering processes to come alive (and they for their
+/// link): the swarm's `timeouts.startup_s` doubled, for a test machine whose cores are busy
+/// with other swarms (a debug build under a load of 15-20 took longer than 30 s).
+const STARTUP: Duration = Duration::from_secs(60);
+
 /// How long one answer may take before the benchmark gives up on a node.
 const ANSWER_WITHIN: Duration = Duration::from_secs(5);
 /// How long a warm-up exchange waits before it sends its step again.
@@ -233,11 +238,7 @@ pub fn echo(args: EchoArgs) -> Result<()> {
         &args.peer,
         tls,
     )?;
-    let mut bus = link.connect(
-        &args.run_id,
-        transport().low_latency,
-        Duration::from_secs(30),
-    )?;
+    let mut bus = link.connect(&args.run_id, transport().low_latency, STARTUP)?;
     let (tx, events) = std::sync::mpsc::channel();
     let name = match args.role {
         EchoRole::Zone => {
@@ -678,7 +679,7 @@ fn measure(
     wait_for_nodes(
         &events,
         &echoes.names(),
-        Duration::from_secs(30),
+        STARTUP,
         &mut crate::nodes::Presence::default(),
         &|n| n.to_string(),
     )?;
