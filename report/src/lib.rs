@@ -5,7 +5,10 @@
 //! - [`week::draw`]: one week of a run (outdoor, zone temperatures, comfort policy, energy,
 //!   reward), with [`week::from_steps_csv`] to read a run's `steps.csv`;
 //! - [`floor::draw`]: the floor plan, each zone coloured by its mean temperature;
-//! - [`compare::draw`]: energy saving and violations per controller.
+//! - [`compare::draw`]: energy saving and violations per controller;
+//! - [`pareto::draw`]: a trade-off scatter (e.g. saving against violation), each series'
+//!   Pareto front marked;
+//! - [`sweep::draw`]: figures over one parameter, a panel each, a line per series.
 //!
 //! Text is drawn with DejaVu Sans, shipped in `fonts/` and compiled in, so no system font
 //! library is used. Temperatures come in °C and are shown in °F, the paper's unit.
@@ -18,6 +21,8 @@ mod canvas;
 pub mod compare;
 pub mod epochs;
 pub mod floor;
+pub mod pareto;
+pub mod sweep;
 pub mod week;
 
 use std::path::PathBuf;

@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 use vavswarm_plant::model::FloorPlan;
 use vavswarm_report::compare::{self, CompareRow};
 use vavswarm_report::epochs::{self, EpochPoint};
+use vavswarm_report::pareto::{self, Goal, Scatter, ScatterPoint, ScatterSeries};
+use vavswarm_report::sweep::{self, Sweep, SweepPanel, SweepPoint, SweepSeries};
 use vavswarm_report::week::{self, WeekSeries};
 use vavswarm_report::{ReportError, Written, floor, mean_temperatures};
 
@@ -328,6 +330,120 @@ fn compare_figure() {
     );
 }
 
+/// Ten E:T ratios' saving against violation, both bands.
+fn scatter_example() -> Scatter {
+    let ratios = [
+        (1.0, 1.0),
+        (2.0, 1.0),
+        (5.0, 1.0),
+        (10.0, 1.0),
+        (1.0, 2.0),
+        (1.0, 5.0),
+        (1.0, 10.0),
+        (2.0, 2.0),
+        (5.0, 5.0),
+        (10.0, 10.0),
+    ];
+    let series = |name: &str, scale: f64| ScatterSeries {
+        name: name.into(),
+        points: ratios
+            .iter()
+            .enumerate()
+            .map(|(i, (e, t))| {
+                let r: f64 = e / t;
+                ScatterPoint {
+                    label: format!("{e}:{t}"),
+                    x: scale * (2.0 + 3.0 * r.ln().max(-2.0) + 2.0) + noise(i as f64).abs(),
+                    y: 15.0 + 4.0 * r.ln() + 2.0 * noise(i as f64 + 9.0),
+                    x_spread: Some(0.4),
+                    y_spread: (i % 3 != 0).then_some(1.2),
+                }
+            })
+            .collect(),
+    };
+    Scatter {
+        title: "Energy-comfort trade-off".into(),
+        x_label: "Occupied time outside the band (%)".into(),
+        y_label: "HVAC energy saving (%)".into(),
+        x_goal: Goal::Min,
+        y_goal: Goal::Max,
+        series: vec![
+            series("outside 71–74 °F", 1.0),
+            series("outside 68–77 °F", 0.3),
+        ],
+    }
+}
+
+/// Saving, violation and signal changes over η_S, for two η_T.
+fn sweep_example() -> Sweep {
+    let panel = |label: &str, f: &dyn Fn(f64, f64) -> f64| SweepPanel {
+        y_label: label.into(),
+        series: [1.0, 5.0]
+            .iter()
+            .map(|t| SweepSeries {
+                name: format!("eta_t={t}"),
+                points: [0.0, 1.0, 3.0, 5.0, 6.0, 7.0, 10.0]
+                    .iter()
+                    .map(|s| SweepPoint {
+                        x: *s,
+                        y: f(*s, *t),
+                        spread: Some(0.1 * f(*s, *t).abs()),
+                    })
+                    .collect(),
+            })
+            .collect(),
+    };
+    Sweep {
+        title: "Signal smoothness".into(),
+        x_label: "eta_s".into(),
+        panels: vec![
+            panel("Saving (%)", &|s, t| 20.0 - s - t),
+            panel("Outside 71–74 °F (%)", &|s, t| 3.0 + 0.3 * s + 0.2 * t),
+            panel("Signal changes", &|s, t| 4000.0 / (1.0 + s) + 10.0 * t),
+        ],
+    }
+}
+
+#[test]
+fn pareto_figure() {
+    let out = out();
+    let w = pareto::draw(&out.dir, "pareto", &scatter_example()).unwrap();
+    check(
+        &w,
+        (1200, 800),
+        &[
+            "Energy-comfort trade-off",
+            "HVAC energy saving (%)",
+            "Pareto front",
+            "outside 68–77 °F",
+            "10:1",
+            "better: up and left",
+        ],
+    );
+    // Points that cannot be placed are left out; one placeable point is enough.
+    let mut s = scatter_example();
+    s.series[0].points[0].x = f64::NAN;
+    s.series[1].points.clear();
+    let w = pareto::draw(&out.dir, "pareto-gaps", &s).unwrap();
+    check(&w, (1200, 800), &["Pareto front"]);
+}
+
+#[test]
+fn sweep_figure() {
+    let out = out();
+    let w = sweep::draw(&out.dir, "sweep", &sweep_example()).unwrap();
+    check(
+        &w,
+        (1200, 60 + 3 * 230 + 40),
+        &["Signal smoothness", "Signal changes", "eta_t=5", "eta_s"],
+    );
+    let mut s = sweep_example();
+    s.panels[0].series[1].points[2].y = f64::NAN;
+    s.panels.truncate(1);
+    let w = sweep::draw(&out.dir, "sweep-one", &s).unwrap();
+    check(&w, (1200, 60 + 230 + 40), &["Saving (%)"]);
+}
+
 fn input_error(r: Result<Written, ReportError>, needle: &str) {
     match r {
         Err(e @ ReportError::Input { .. }) => {
@@ -436,6 +552,42 @@ fn bad_other_input_is_an_error() {
     let mut rows = compare_example();
     rows[1].saving_spread = Some(-1.0);
     input_error(compare::draw(&out.dir, "bad", &rows), "saving_spread is -1");
+
+    let mut s = scatter_example();
+    for series in &mut s.series {
+        for p in &mut series.points {
+            p.y = f64::NAN;
+        }
+    }
+    input_error(pareto::draw(&out.dir, "bad", &s), "no point with finite");
+    let mut s = scatter_example();
+    s.series[1].points[4].x_spread = Some(-0.5);
+    input_error(
+        pareto::draw(&out.dir, "bad", &s),
+        "point \"1:2\": x_spread is -0.5",
+    );
+    input_error(
+        sweep::draw(
+            &out.dir,
+            "bad",
+            &Sweep {
+                panels: vec![],
+                ..sweep_example()
+            },
+        ),
+        "no panels",
+    );
+    let mut s = sweep_example();
+    for p in &mut s.panels[1].series {
+        p.points.clear();
+    }
+    input_error(
+        sweep::draw(&out.dir, "bad", &s),
+        "panel \"Outside 71–74 °F (%)\" has no point",
+    );
+    let mut s = sweep_example();
+    s.panels[2].series[0].points[1].spread = Some(f64::NAN);
+    input_error(sweep::draw(&out.dir, "bad", &s), "spread is NaN");
     assert!(!out.dir.join("bad.png").exists());
 }
 

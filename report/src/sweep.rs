@@ -1,0 +1,191 @@
+//! Figures over one parameter: a panel per figure (saving, violation, signal changes, ...),
+//! a line per series (e.g. per value of the study's other parameters), error bars for the
+//! spread over seeds.
+
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::canvas::{
+    self, DrawError, Figure, GRID, GRID_BOLD, Mark, bad_input, finite_bounds, finite_runs, padded,
+    series_color, text, tick,
+};
+use crate::{Result, Written};
+
+/// One value of the parameter and the figure there.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepPoint {
+    pub x: f64,
+    pub y: f64,
+    /// Half-height of the error bar (e.g. half the range over seeds).
+    pub spread: Option<f64>,
+}
+
+/// One line of a panel. Series of the same name share a colour across panels.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepSeries {
+    pub name: String,
+    pub points: Vec<SweepPoint>,
+}
+
+/// One figure against the parameter.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepPanel {
+    pub y_label: String,
+    pub series: Vec<SweepSeries>,
+}
+
+/// The whole figure: panels stacked, sharing the parameter's axis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sweep {
+    pub title: String,
+    pub x_label: String,
+    pub panels: Vec<SweepPanel>,
+}
+
+const WIDTH: u32 = 1200;
+const PANEL_H: u32 = 230;
+const LEGEND_W: u32 = 300;
+
+/// Draws `<dir>/<stem>.png` and `.svg`. Points are joined in order of the parameter;
+/// non-finite values leave gaps. It is an error if there is no panel, a panel has no finite
+/// point, or a spread is negative.
+pub fn draw(dir: impl AsRef<Path>, stem: &str, figure: &Sweep) -> Result<Written> {
+    let dir = dir.as_ref();
+    if figure.panels.is_empty() {
+        return Err(bad_input(dir, stem, "no panels to draw"));
+    }
+    for panel in &figure.panels {
+        let finite = panel
+            .series
+            .iter()
+            .flat_map(|s| &s.points)
+            .any(|p| p.x.is_finite() && p.y.is_finite());
+        if !finite {
+            return Err(bad_input(
+                dir,
+                stem,
+                format!("panel {:?} has no point with finite values", panel.y_label),
+            ));
+        }
+        for s in &panel.series {
+            for p in &s.points {
+                if let Some(v) = p.spread
+                    && !(v.is_finite() && v >= 0.0)
+                {
+                    return Err(bad_input(
+                        dir,
+                        stem,
+                        format!(
+                            "panel {:?}, series {:?}, x = {}: spread is {v}, not a finite number ≥ 0",
+                            panel.y_label, s.name, p.x
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    let mut names: Vec<&str> = Vec::new();
+    for s in figure.panels.iter().flat_map(|p| &p.series) {
+        if !names.contains(&s.name.as_str()) {
+            names.push(&s.name);
+        }
+    }
+    canvas::write_figure(dir, stem, &Plot { figure, names })
+}
+
+struct Plot<'a> {
+    figure: &'a Sweep,
+    /// Series names in order of first appearance: their colours.
+    names: Vec<&'a str>,
+}
+
+impl Plot<'_> {
+    fn color(&self, name: &str) -> RGBColor {
+        series_color(self.names.iter().position(|n| *n == name).unwrap_or(0))
+    }
+}
+
+impl Figure for Plot<'_> {
+    fn size(&self) -> (u32, u32) {
+        (WIDTH, 60 + PANEL_H * self.figure.panels.len() as u32 + 40)
+    }
+
+    fn plot<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), DrawError> {
+        let f = self.figure;
+        let body = root.titled(&f.title, text(24.0))?;
+        let (w, _) = body.dim_in_pixel();
+        let (plots, legend_col) = body.split_horizontally(w - LEGEND_W);
+        let xs = f
+            .panels
+            .iter()
+            .flat_map(|p| &p.series)
+            .flat_map(|s| &s.points)
+            .map(|p| p.x);
+        let x_range = padded(finite_bounds(xs), 0.05, 1e-6, 0.0..1.0);
+        let n = f.panels.len();
+        let mut rest = plots;
+        for (k, panel) in f.panels.iter().enumerate() {
+            let last = k + 1 == n;
+            let (area, below) = if last {
+                (rest.clone(), None)
+            } else {
+                let (a, b) = rest.split_vertically(PANEL_H);
+                (a, Some(b))
+            };
+            let ys = panel.series.iter().flat_map(|s| &s.points).flat_map(|p| {
+                let s = p.spread.unwrap_or(0.0);
+                [p.y - s, p.y + s]
+            });
+            let y_range = padded(finite_bounds(ys), 0.1, 1e-3, 0.0..1.0);
+            let mut chart = ChartBuilder::on(&area)
+                .margin(10)
+                .x_label_area_size(if last { 55 } else { 25 })
+                .y_label_area_size(80)
+                .build_cartesian_2d(x_range.clone(), y_range)?;
+            let mut mesh = chart.configure_mesh();
+            mesh.light_line_style(GRID)
+                .bold_line_style(GRID_BOLD)
+                .max_light_lines(1)
+                .x_label_formatter(&tick)
+                .y_label_formatter(&tick)
+                .y_desc(panel.y_label.as_str())
+                .label_style(text(16.0))
+                .axis_desc_style(text(17.0));
+            if last {
+                mesh.x_desc(f.x_label.as_str());
+            }
+            mesh.draw()?;
+            for s in &panel.series {
+                let color = self.color(&s.name);
+                let mut pts = s.points.clone();
+                pts.sort_by(|a, b| a.x.total_cmp(&b.x));
+                for run in finite_runs(pts.iter().map(|p| (p.x, p.y))) {
+                    chart.draw_series(LineSeries::new(run.clone(), color.stroke_width(2)))?;
+                    chart
+                        .draw_series(run.into_iter().map(|p| Circle::new(p, 4, color.filled())))?;
+                }
+                for p in pts.iter().filter(|p| p.x.is_finite() && p.y.is_finite()) {
+                    if let Some(d) = p.spread.filter(|d| *d > 0.0) {
+                        chart.draw_series([PathElement::new(
+                            vec![(p.x, p.y - d), (p.x, p.y + d)],
+                            color.mix(0.7).stroke_width(2),
+                        )])?;
+                    }
+                }
+            }
+            match below {
+                Some(b) => rest = b,
+                None => break,
+            }
+        }
+        let entries: Vec<(Mark, String)> = self
+            .names
+            .iter()
+            .map(|n| (Mark::Line(self.color(n), 3), (*n).to_string()))
+            .collect();
+        canvas::legend(&legend_col, (10, 14), 28, 16.0, &entries)?;
+        Ok(())
+    }
+}
