@@ -92,6 +92,20 @@ enum BenchWhat {
         #[arg(long)]
         json: bool,
     },
+    /// The study's local backend: tasks an hour with --jobs 1 and with --jobs 2 on the same
+    /// short study (one point, a seed per task, one epoch each, in process).
+    Study {
+        /// Tasks of the study.
+        #[arg(long, default_value_t = 4)]
+        tasks: u32,
+        /// Last simulated day (MM-DD) of each task's epoch, from 4 January.
+        #[arg(long, default_value = "01-10")]
+        end: MonthDay,
+        #[arg(long, default_value = "runs/bench-study")]
+        out: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
     /// The baseline through the whole process swarm vs the same period through the plant alone,
     /// with the p50/p99 wait of one lock-step round.
     Swarm {
@@ -144,6 +158,12 @@ pub fn run(args: BenchArgs) -> Result<()> {
             json,
         } => dqn(end, steps, &out, json),
         BenchWhat::Maddpg { steps, out, json } => maddpg(steps, &out, json),
+        BenchWhat::Study {
+            tasks,
+            end,
+            out,
+            json,
+        } => crate::study::bench::run(tasks, end, &out, json),
     }
 }
 

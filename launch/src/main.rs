@@ -10,6 +10,7 @@ mod heat_transfer;
 mod launch;
 mod nodes;
 mod output;
+mod study;
 mod swarm;
 mod train;
 
@@ -55,6 +56,9 @@ enum Command {
     /// Every controller (schedule, PID, MPC, MADDPG, DQN) on the same scenario through the
     /// swarm, learning ones trained then evaluated frozen: the paper's comparison table.
     Compare(compare::CompareArgs),
+    /// Many trainings from one study file (a grid of swarm-file fields x seeds), each
+    /// trained then evaluated, here or as a Slurm job array; a table and figures at the end.
+    Study(study::StudyArgs),
     /// Benchmarks, measured as ratios against a baseline in the same run.
     Bench(bench::BenchArgs),
     /// One node of a swarm (started by `vavswarm launch`; see docs/swarm.md to run one by hand).
@@ -272,6 +276,7 @@ fn run(command: Command) -> Result<()> {
         Command::Train(args) => train::train(args),
         Command::Compare(args) => compare::run(args),
         Command::Evaluate(args) => train::evaluate(args),
+        Command::Study(args) => study::run(args),
         Command::Launch(args) => {
             if launch::run(args)? {
                 Ok(())
