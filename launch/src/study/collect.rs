@@ -469,10 +469,10 @@ fn draw_figures(study: &Study, table: &Table, dir: &Path) {
         };
         let figure = Scatter {
             title: format!(
-                "{}: saving against comfort, {} ({} epochs)",
+                "{}: saving against comfort, {} ({})",
                 study.name,
                 where_trained(study),
-                study.epochs
+                super::count(study.epochs as usize, "epoch")
             ),
             x_label: "Occupied time outside the band (%)".into(),
             y_label: "HVAC energy saving (%)".into(),
@@ -547,11 +547,11 @@ fn sweep_of(study: &Study, rows: &[&Row], k: usize, names: &[String]) -> Option<
     };
     Some(Sweep {
         title: format!(
-            "{}: figures over {}, {} ({} epochs)",
+            "{}: figures over {}, {} ({})",
             study.name,
             names[k],
             where_trained(study),
-            study.epochs
+            super::count(study.epochs as usize, "epoch")
         ),
         x_label: path.clone(),
         panels: vec![

@@ -121,12 +121,12 @@ pub fn run(args: StudyArgs) -> Result<()> {
     write_json(&out.join("tasks.json"), &entries)?;
     let (states, todo) = task::pending(&study, &out);
     eprintln!(
-        "vavswarm: study {}: {} points x {} seeds = {} tasks of {} epochs, {} done, {} to run; into {}",
+        "vavswarm: study {}: {} x {} = {} of {}, {} done, {} to run; into {}",
         study.name,
-        study.points.len(),
-        study.seeds.len(),
-        study.tasks.len(),
-        study.epochs,
+        count(study.points.len(), "point"),
+        count(study.seeds.len(), "seed"),
+        count(study.tasks.len(), "task"),
+        count(study.epochs as usize, "epoch"),
         study.tasks.len() - todo.len(),
         todo.len(),
         out.display()
@@ -157,6 +157,15 @@ pub fn run(args: StudyArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// `3 epochs`, `1 epoch`.
+pub fn count(n: usize, what: &str) -> String {
+    if n == 1 {
+        format!("1 {what}")
+    } else {
+        format!("{n} {what}s")
+    }
 }
 
 /// `--task N`: one task, in the foreground.
