@@ -270,9 +270,37 @@ impl StepCollector {
         self.complete(step)
     }
 
+    /// The zones whose states step `step` still lacks, once its site has said how many zones
+    /// there are (`None` before that, or if the step is over).
+    pub fn missing(&self, step: u64) -> Option<Vec<u32>> {
+        let open = self.open.get(&step)?;
+        let site = open.site.as_ref()?;
+        Some(
+            (0..site.zone_count)
+                .filter(|&z| !open.zones.get(z as usize).is_some_and(Option::is_some))
+                .collect(),
+        )
+    }
+
     /// Ends `step` at its deadline with what arrived (see [`PartialStep`]). `None` if the step
     /// is already over, or if its site never arrived (no calendar, no zone count); the step
     /// is over either way.
+    /// Gives up every step before `step` undecided: the plant has moved on to `step` (its
+    /// site observation came), so no command for an older step would be applied. What they
+    /// had gathered counts as stale. Returns whether there was such a step.
+    pub fn abandon_before(&mut self, step: u64) -> bool {
+        let Some(&oldest) = self.open.keys().next() else {
+            return false;
+        };
+        if oldest >= step {
+            return false;
+        }
+        let last = self.open.remove(&(step - 1)).map_or(0, |o| o.messages());
+        self.finish(step - 1);
+        self.drops.add(DropReason::Stale, last);
+        true
+    }
+
     pub fn take_partial(&mut self, step: u64) -> Option<PartialStep> {
         if self.done_through.is_some_and(|d| step <= d) {
             return None;
@@ -316,6 +344,21 @@ impl StepCollector {
             }
         });
         checked.map_err(|reason| self.drops.add(reason, 1)).ok()
+    }
+
+    /// A step decided before, given again (a restarted controller re-reading its journal):
+    /// remembers its zones' states and ends it, as collecting it would have.
+    pub fn replay(&mut self, site: &SiteObservation, states: &[ZoneState]) {
+        let Some(step) = self.check(site.header.as_ref()) else {
+            return;
+        };
+        for state in states.iter().filter(|s| s.zone < site.zone_count) {
+            if let Some(h) = state.header.as_ref() {
+                self.remember(state.zone as usize, h.step, state.clone());
+            }
+        }
+        self.open.remove(&step);
+        self.finish(step);
     }
 
     /// Keeps `state` as zone `zone`'s last known one if it is the newest.
@@ -373,7 +416,7 @@ impl StepCollector {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::band::c_to_f;
+    use vavswarm_proto::paper::c_to_f;
     use vavswarm_proto::v1::SimTime;
 
     const RUN: &str = "run-1";
@@ -553,6 +596,28 @@ mod tests {
     }
 
     #[test]
+    fn steps_before_a_newer_site_are_given_up_undecided() {
+        let mut c = StepCollector::new(RUN);
+        // Steps 3 and 5 half in; the plant's site of step 9 comes (it went on without them).
+        c.add_site(site(3));
+        c.add_state(zone(3, 0));
+        c.add_state(zone(5, 1));
+        assert!(!c.abandon_before(3), "nothing before 3");
+        assert!(c.abandon_before(9));
+        assert_eq!(c.drops().stale, 3, "what steps 3 and 5 had gathered");
+        assert_eq!(c.take_partial(5), None, "given up");
+        assert_eq!(c.add_state(zone(5, 2)), None);
+        assert_eq!(c.drops().stale, 4, "late for a step given up");
+        assert!(!c.abandon_before(9), "nothing open any more");
+        // Step 9 itself is collected as usual.
+        assert_eq!(c.add_site(site(9)), None);
+        for z in 0..ZONES - 1 {
+            assert_eq!(c.add_state(zone(9, z)), None);
+        }
+        assert!(c.add_state(zone(9, ZONES - 1)).is_some());
+    }
+
+    #[test]
     fn a_later_episode_begins_and_an_earlier_one_is_dropped() {
         let mut c = StepCollector::new(RUN);
         c.add_site(site(5));
@@ -576,6 +641,8 @@ mod tests {
         c.add_site(site(5));
         c.add_state(zone(5, 0));
         c.add_state(zone(5, 2));
+        assert_eq!(c.missing(5), Some(vec![1]));
+        assert_eq!(c.missing(3), None, "never opened");
         let (s, zones, missing) = c.take_partial(5).expect("step 5 not over");
         assert_eq!(s, site(5));
         assert_eq!(missing, vec![1]);

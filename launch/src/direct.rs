@@ -17,16 +17,13 @@ use std::time::Instant;
 
 use anyhow::{Result, anyhow};
 use indicatif::ProgressBar;
-use vavswarm_agents::controller::{Controller, StepInputs, ZoneDecision, commands};
-use vavswarm_agents::zone::ZoneAgent;
+use vavswarm_agents::{Controller, StepInputs, ZoneAgent, ZoneDecision, commands};
 use vavswarm_plant::energyplus::handoff::Handoff;
-use vavswarm_plant::energyplus::{self, Decision, Engine, Observation, Setpoints, ZoneInfo};
+use vavswarm_plant::energyplus::{self, Decision, Engine, Observation, ZoneInfo, ZoneSetpoints};
 use vavswarm_proto::v1::{SiteObservation, StepRecord, ZoneState};
 
-use crate::nodes::plant::{
-    EPISODE, PlantReport, fill_energy, last_step_energy, setpoints_of, step_messages, step_record,
-};
 use crate::nodes::recorder::RecordSink;
+use crate::step::{EPISODE, PlantLedger, PlantReport, step_messages};
 use crate::swarm::SwarmFile;
 
 /// A step for the controller thread to decide.
@@ -40,7 +37,8 @@ pub type Finished = (Box<dyn Controller>, Vec<f64>, Vec<f64>);
 
 /// The controller on its own thread: it answers an [`Ask`] at once, then runs its
 /// `after_decision` (learning) while the plant simulates; the next ask waits for it. Both
-/// directions are spinning hand-offs: sleeping on each one cost 0.5 ms a step here.
+/// directions are spinning hand-offs: waking a sleeping thread on each one costs more than
+/// the steps own work (docs/benchmarks.md).
 struct ControllerThread {
     /// The controller's name, which its commands carry.
     name: String,
@@ -99,11 +97,8 @@ struct DirectRun {
     agents: Vec<ZoneAgent>,
     controller: Option<ControllerThread>,
     sink: RecordSink,
-    applied: Vec<Option<Setpoints>>,
-    /// The zones' dropped-message counts: none, with no bus to drop them.
-    no_drops: Vec<u64>,
-    pending: Option<StepRecord>,
-    published_energy_j: f64,
+    /// The set points in force and the record of the step being simulated.
+    ledger: PlantLedger,
     progress: ProgressBar,
     first_day: u32,
     /// Set by Ctrl-C: stop after this step, with the records so far written.
@@ -112,17 +107,16 @@ struct DirectRun {
 }
 
 impl DirectRun {
-    fn sink_pending(&mut self, energy: &energyplus::StepEnergy) {
-        if let Some(mut record) = self.pending.take() {
-            fill_energy(&mut record, energy);
-            self.published_energy_j += energy.hvac_j;
-            if let Err(e) = self.sink.add(&record) {
-                self.error.get_or_insert(e);
-            }
+    /// Hands the record the ledger completed, if any, to the recorder's sink.
+    fn sink(&mut self, record: Option<StepRecord>) {
+        if let Some(record) = record
+            && let Err(e) = self.sink.add(&record)
+        {
+            self.error.get_or_insert(e);
         }
     }
 
-    fn step(&mut self, obs: &Observation) -> Result<Vec<Option<Setpoints>>> {
+    fn step(&mut self, obs: &Observation) -> Result<Vec<Option<ZoneSetpoints>>> {
         let (site, sensors) = step_messages(&self.run_id, obs);
         let mut states = Vec::with_capacity(sensors.len());
         for (agent, sensors) in self.agents.iter_mut().zip(&sensors) {
@@ -162,25 +156,16 @@ impl DirectRun {
             .iter_mut()
             .map(|a| Some(a.actuation()))
             .collect();
-        for (slot, a) in self.applied.iter_mut().zip(&actuations) {
-            *slot = a.as_ref().map(setpoints_of);
-        }
-        self.pending = Some(step_record(
-            &site,
-            obs,
-            &actuations,
-            &self.applied,
-            &self.no_drops,
-        ));
+        let applied = self.ledger.apply(&site, obs, &actuations);
         if let Some(t) = site.time {
             self.progress
                 .set_position(u64::from(t.day_of_year.saturating_sub(self.first_day)));
         }
-        Ok(self.applied.clone())
+        Ok(applied)
     }
 }
 
-impl energyplus::Controller for DirectRun {
+impl energyplus::StepHandler for DirectRun {
     fn start(&mut self, zones: &[ZoneInfo]) {
         if zones.len() != self.agents.len() {
             self.error = Some(anyhow!(
@@ -190,12 +175,12 @@ impl energyplus::Controller for DirectRun {
                 zones.len()
             ));
         }
-        self.applied = vec![None; zones.len()];
-        self.no_drops = vec![0; zones.len()];
+        self.ledger = PlantLedger::new(zones.len());
     }
 
     fn decide(&mut self, obs: &Observation) -> Decision {
-        self.sink_pending(&obs.last_step_energy);
+        let record = self.ledger.close(&obs.last_step_energy);
+        self.sink(record);
         if self.error.is_some() || self.interrupted.load(Ordering::SeqCst) {
             return Decision::Stop;
         }
@@ -226,10 +211,8 @@ pub fn run(
     show_progress: bool,
     interrupted: Arc<AtomicBool>,
 ) -> Result<bool> {
-    let controller = match swarm.controller.kind.as_str() {
-        "none" => None,
-        _ => Some(crate::nodes::controller::controller_of(swarm)?),
-    };
+    let node = &swarm.controller;
+    let controller = node.spec.build(node.checkpoint.as_deref())?;
     let outcome = run_controller(swarm, run_dir, controller, show_progress, interrupted)?;
     if let Some((controller, mut decide_us, mut learn_us)) = outcome.controller {
         crate::nodes::controller::finish(
@@ -252,6 +235,11 @@ pub fn run_controller(
     show_progress: bool,
     interrupted: Arc<AtomicBool>,
 ) -> Result<Outcome> {
+    if !swarm.shadow.is_empty() {
+        anyhow::bail!(
+            "[[shadow]] controllers run on the bus only (a node of their own beside the swarm): run without --in-process, or leave the [[shadow]] entries out"
+        );
+    }
     let run_id = swarm.run_id.clone().unwrap_or_else(|| swarm.name.clone());
     let engine = Engine::find_or_provision()?;
     let prepared = swarm.scenario.prepare(&engine)?;
@@ -269,11 +257,8 @@ pub fn run_controller(
         agents,
         controller,
         sink: RecordSink::new(swarm, &run_id, run_dir)?,
-        applied: Vec::new(),
-        no_drops: Vec::new(),
-        pending: None,
-        published_energy_j: 0.0,
-        progress: crate::baseline::day_progress(days, &run_id, show_progress),
+        ledger: PlantLedger::default(),
+        progress: crate::console::day_progress(days, &run_id, show_progress),
         first_day: swarm.scenario.run_period.begin.day_of_year(),
         interrupted,
         error: None,
@@ -282,11 +267,13 @@ pub fn run_controller(
     let (summary, mut node) =
         energyplus::run(&engine, prepared.run_spec(run_dir.join("energyplus")), node)?;
     node.progress.finish_and_clear();
-    node.sink_pending(&last_step_energy(&summary, node.published_energy_j));
+    let last = node.ledger.close_last(&summary);
+    node.sink(last);
     if let Some(e) = node.error.take() {
         return Err(e);
     }
-    node.sink.finish(run_dir, 0)?;
+    let steps = node.ledger.records();
+    node.sink.finish(run_dir, 0, steps, &[], 0, None)?;
     let controller = match node.controller.take() {
         Some(thread) => {
             drop(thread.asks);
@@ -301,10 +288,16 @@ pub fn run_controller(
     };
     let report = PlantReport {
         steps: summary.steps,
+        records: node.ledger.records(),
         zones: summary.zones.clone(),
         hvac_energy_j: summary.energy.hvac_j,
-        missed_zone_steps: 0,
+        records_energy_j: node.ledger.recorded_energy_j(),
+        missed_zone_steps: node.ledger.missed(),
+        fallback_zone_steps: node.ledger.fallback(),
         stopped_early: summary.stopped_early,
+        resumed_at_step: None,
+        lost_records: Vec::new(),
+        recorder_holds: node.ledger.records(),
         barrier_wait_p50_us: 0.0,
         barrier_wait_p99_us: 0.0,
         seconds: started.elapsed().as_secs_f64(),

@@ -7,10 +7,14 @@
 //! | `vavswarm/<run>/zone/<i>/sensors` | `ZoneSensors` | plant or gateway -> zone agent i |
 //! | `vavswarm/<run>/zone/<i>/state` | `ZoneState` | zone agent i -> controllers, recorder |
 //! | `vavswarm/<run>/zone/<i>/command` | `ZoneCommand` | controller -> zone agent i |
-//! | `vavswarm/<run>/zone/<i>/actuation` | `ZoneActuation` | zone agent i -> plant or gateway |
+//! | `vavswarm/<run>/zone/<i>/actuation` | `ZoneActuation` | zone agent i -> plant or site |
+//! | `vavswarm/<run>/zone/<i>/reading` | `ZoneReading` | gateway zone agent i -> site |
+//! | `vavswarm/<run>/zone/<i>/shadow/<name>` | `ZoneCommand` | shadow controller `<name>` -> recorder (no zone applies it) |
 //! | `vavswarm/<run>/episode` | `EpisodeControl` | launcher, plant -> all |
 //! | `vavswarm/<run>/record` | `StepRecord` | plant -> recorder |
+//! | `vavswarm/<run>/record/ack` | `RecordAck` | recorder -> plant |
 //! | `vavswarm/<run>/alive/<node>` | liveliness token | each node |
+//! | `vavswarm/<run>/supervised/<node>` | liveliness token | the node's supervisor, while it runs or will be restarted |
 //!
 //! Zones are numbered from 0 in the plant's zone order.
 
@@ -41,9 +45,14 @@ pub enum Topic {
     ZoneState(u32),
     ZoneCommand(u32),
     ZoneActuation(u32),
+    ZoneReading(u32),
+    /// What shadow controller `.1` would command zone `.0` (never applied).
+    ZoneShadow(u32, String),
     Episode,
     Record,
+    RecordAck,
     Alive(String),
+    Supervised(String),
 }
 
 impl Keys {
@@ -71,20 +80,35 @@ impl Keys {
             Topic::ZoneState(i) => format!("{p}/zone/{i}/state"),
             Topic::ZoneCommand(i) => format!("{p}/zone/{i}/command"),
             Topic::ZoneActuation(i) => format!("{p}/zone/{i}/actuation"),
+            Topic::ZoneReading(i) => format!("{p}/zone/{i}/reading"),
+            Topic::ZoneShadow(i, name) => format!("{p}/zone/{i}/shadow/{name}"),
             Topic::Episode => format!("{p}/episode"),
             Topic::Record => format!("{p}/record"),
+            Topic::RecordAck => format!("{p}/record/ack"),
             Topic::Alive(node) => format!("{p}/alive/{node}"),
+            Topic::Supervised(node) => format!("{p}/supervised/{node}"),
         }
     }
 
-    /// Every zone's key of one kind: `kind` is "sensors", "state", "command" or "actuation".
+    /// Every zone's key of one kind: `kind` is "sensors", "state", "command", "actuation" or
+    /// "reading".
     pub fn all_zones(&self, kind: &str) -> String {
         format!("{}/zone/*/{kind}", self.prefix)
+    }
+
+    /// Every shadow controller's commands to every zone.
+    pub fn all_shadows(&self) -> String {
+        format!("{}/zone/*/shadow/*", self.prefix)
     }
 
     /// Every node's liveliness token.
     pub fn all_alive(&self) -> String {
         format!("{}/alive/*", self.prefix)
+    }
+
+    /// Every supervisor's token for its nodes.
+    pub fn all_supervised(&self) -> String {
+        format!("{}/supervised/*", self.prefix)
     }
 
     /// Everything of this run.
@@ -100,7 +124,9 @@ impl Keys {
             ["site"] => Some(Topic::Site),
             ["episode"] => Some(Topic::Episode),
             ["record"] => Some(Topic::Record),
+            ["record", "ack"] => Some(Topic::RecordAck),
             ["alive", node] if valid_chunk(node) => Some(Topic::Alive(node.to_string())),
+            ["supervised", node] if valid_chunk(node) => Some(Topic::Supervised(node.to_string())),
             ["zone", i, kind] => {
                 let i: u32 = i.parse().ok()?;
                 match *kind {
@@ -108,8 +134,12 @@ impl Keys {
                     "state" => Some(Topic::ZoneState(i)),
                     "command" => Some(Topic::ZoneCommand(i)),
                     "actuation" => Some(Topic::ZoneActuation(i)),
+                    "reading" => Some(Topic::ZoneReading(i)),
                     _ => None,
                 }
+            }
+            ["zone", i, "shadow", name] if valid_chunk(name) => {
+                Some(Topic::ZoneShadow(i.parse().ok()?, name.to_string()))
             }
             _ => None,
         }
@@ -129,9 +159,13 @@ mod tests {
             Topic::ZoneState(5),
             Topic::ZoneCommand(12),
             Topic::ZoneActuation(3),
+            Topic::ZoneReading(7),
+            Topic::ZoneShadow(2, "pid".into()),
             Topic::Episode,
             Topic::Record,
+            Topic::RecordAck,
             Topic::Alive("zone-2".into()),
+            Topic::Supervised("plant".into()),
         ] {
             let key = keys.key(&topic);
             assert!(key.starts_with("vavswarm/baseline-1/"), "{key}");
@@ -142,6 +176,11 @@ mod tests {
             "vavswarm/baseline-1/zone/4/state"
         );
         assert_eq!(keys.all_zones("state"), "vavswarm/baseline-1/zone/*/state");
+        assert_eq!(
+            keys.key(&Topic::ZoneShadow(1, "mpc".into())),
+            "vavswarm/baseline-1/zone/1/shadow/mpc"
+        );
+        assert_eq!(keys.all_shadows(), "vavswarm/baseline-1/zone/*/shadow/*");
     }
 
     #[test]
@@ -152,6 +191,9 @@ mod tests {
         assert_eq!(keys.parse("vavswarm/a/zone/x/state"), None);
         assert_eq!(keys.parse("vavswarm/a/zone/1/temperature"), None);
         assert_eq!(keys.parse("vavswarm/a/zone/1/state/extra"), None);
+        assert_eq!(keys.parse("vavswarm/a/zone/1/shadow/a*b"), None);
+        assert_eq!(keys.parse("vavswarm/a/zone/x/shadow/pid"), None);
+        assert_eq!(keys.parse("vavswarm/a/zone/1/shadow/pid/extra"), None);
     }
 
     #[test]

@@ -14,7 +14,7 @@
 //! library is used. Temperatures come in °C and are shown in °F, the paper's unit.
 //!
 //! `examples/` holds the epochs, floor and compare figures as the tests draw them (the week
-//! figure is over 200 kB, so it is not shipped); `VAVSWARM_REPORT_KEEP=<folder> cargo test -p
+//! figure is too large to ship); `VAVSWARM_REPORT_KEEP=<folder> cargo test -p
 //! vavswarm-report` keeps every figure the tests draw in that folder.
 
 mod canvas;
@@ -28,18 +28,6 @@ pub mod week;
 use std::path::PathBuf;
 
 pub use week::{WeekSeries, mean_temperatures};
-
-/// The comfort band of the `ON` policy, °F.
-pub const COMFORT_BAND_F: (f64, f64) = (71.0, 74.0);
-/// The relaxed comfort band used for the second violation figure, °F.
-pub const RELAXED_BAND_F: (f64, f64) = (68.0, 77.0);
-/// The safe band of the `OFF` policy, °F.
-pub const SAFE_BAND_F: (f64, f64) = (60.0, 90.0);
-
-/// °C to °F.
-pub fn c_to_f(c: f64) -> f64 {
-    c * 9.0 / 5.0 + 32.0
-}
 
 /// What went wrong making a figure; every message names the file it concerns.
 #[derive(Debug, thiserror::Error)]

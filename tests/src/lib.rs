@@ -1,5 +1,12 @@
 //! Shared helpers for the integration tests: the engine (provisioned on first use, like any
-//! user's), short scenarios, fixtures, and the `vavswarm` binary.
+//! user's), short scenarios, fixtures, and the `vavswarm` binary; network namespaces as hosts
+//! ([`netns`]), a delaying TCP proxy between them ([`proxy`]) and zenoh sessions inside them
+//! ([`probe`]).
+
+/// Network namespaces as hosts: the launch crate's, which `vavswarm bench hosts` uses too.
+pub use vavswarm::netns;
+pub mod probe;
+pub mod proxy;
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -77,7 +84,7 @@ where
     }
 }
 
-impl<P> vavswarm_plant::energyplus::Controller for Recording<P>
+impl<P> vavswarm_plant::energyplus::StepHandler for Recording<P>
 where
     P: FnMut(&vavswarm_plant::energyplus::Observation) -> vavswarm_plant::energyplus::Decision
         + Send
@@ -92,8 +99,24 @@ where
     }
 }
 
+/// Runs `command` to its end; it must succeed (else the test fails showing its stderr).
+pub fn succeeded(command: &mut std::process::Command) -> std::process::Output {
+    let output = command.output().unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
 /// The `vavswarm` binary of this workspace (built by `cargo test --workspace`).
 pub fn vavswarm() -> std::process::Command {
+    std::process::Command::new(vavswarm_exe())
+}
+
+/// The path of the `vavswarm` binary (to run it inside a network namespace).
+pub fn vavswarm_exe() -> PathBuf {
     // Test executables live in <target>/<profile>/deps; the binaries one folder up.
     let exe = std::env::current_exe()
         .expect("the test executable's path")
@@ -106,7 +129,7 @@ pub fn vavswarm() -> std::process::Command {
         "{} is missing: run `cargo test --workspace`",
         exe.display()
     );
-    std::process::Command::new(exe)
+    exe
 }
 
 /// The pids of the processes whose command line holds every one of `parts`.
@@ -148,6 +171,35 @@ pub fn wait_for_steps(run_dir: &Path, steps: u64) {
     );
 }
 
+/// The steps the plant of the run in `run_dir` has applied (its journal's entries).
+pub fn plant_steps(run_dir: &Path) -> u64 {
+    use vavswarm_proto::Message;
+    let bytes = std::fs::read(run_dir.join("plant").join("journal.pb")).unwrap_or_default();
+    let mut rest = bytes.as_slice();
+    let mut steps = 0;
+    while vavswarm_proto::v1::PlantJournalStep::decode_length_delimited(&mut rest).is_ok() {
+        steps += 1;
+    }
+    steps
+}
+
+/// Waits until the plant of the run in `run_dir` has applied `steps` steps (whatever the
+/// recorder, which may be restarting, has written).
+pub fn wait_for_plant_steps(run_dir: &Path, steps: u64) {
+    let deadline = Instant::now() + Duration::from_secs(180);
+    while Instant::now() < deadline {
+        if plant_steps(run_dir) >= steps {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    panic!(
+        "the run in {} never reached step {steps}; its logs end:\n{}",
+        run_dir.display(),
+        log_tails(run_dir)
+    );
+}
+
 /// The last lines of each node's log in `run_dir`, for a failing test to show what happened
 /// (the run folder goes with the test's temporary folder).
 pub fn log_tails(run_dir: &Path) -> String {
@@ -169,4 +221,50 @@ pub fn log_tails(run_dir: &Path) -> String {
         }
     }
     tails
+}
+
+/// `None` when two CSV texts are equal, else where they first differ: the line number, both
+/// lines, and both line counts, for an assertion message.
+pub fn csv_difference(got: &str, expected: &str) -> Option<String> {
+    if got == expected {
+        return None;
+    }
+    let (g, e): (Vec<&str>, Vec<&str>) = (got.lines().collect(), expected.lines().collect());
+    let at = g
+        .iter()
+        .zip(&e)
+        .position(|(a, b)| a != b)
+        .unwrap_or(g.len().min(e.len()));
+    Some(format!(
+        "{} lines against {} expected; first difference at line {}:\n  got      {}\n  expected {}",
+        g.len(),
+        e.len(),
+        at + 1,
+        g.get(at).unwrap_or(&"(none)"),
+        e.get(at).unwrap_or(&"(none)"),
+    ))
+}
+
+/// The HVAC electricity (MJ) of `begin`..`end` (MM-DD) through the plant alone, our schedule
+/// written through the actuators (what a swarm's schedule controller does), in a process of its
+/// own: EnergyPlus runs in one process are bit-exact, runs side by side in one process are not.
+pub fn schedule_alone_mj(begin: &str, end: &str) -> f64 {
+    let dir = tempfile::tempdir().unwrap();
+    let output = succeeded(
+        vavswarm()
+            .args([
+                "simulate",
+                "--control",
+                "schedule",
+                "--begin",
+                begin,
+                "--end",
+                end,
+                "--json",
+                "--out",
+            ])
+            .arg(dir.path()),
+    );
+    let report: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    report["energy_mj"]["hvac"].as_f64().unwrap()
 }

@@ -123,7 +123,7 @@ fn a_study_through_slurm_gives_the_records_of_a_local_run() {
          seeds = [3]\n\
          epochs = 1\n\
          [grid]\n\
-         \"controller.dqn.reward.eta_e\" = [1, 10]\n",
+         \"controller.reward.eta_e\" = [1, 10]\n",
     )
     .unwrap();
 

@@ -3,8 +3,12 @@
 
 pub mod controller;
 pub mod cpu;
+pub mod field;
 pub mod plant;
 pub mod recorder;
+pub mod router;
+pub mod shadows;
+pub mod site;
 pub mod zone;
 
 use std::collections::BTreeSet;
@@ -14,22 +18,94 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
-use vavswarm_plant::energyplus::SimTime as PlantTime;
 use vavswarm_plant::energyplus::handoff::{SPIN, spin_turn};
-use vavswarm_proto::v1::{Header, SimTime};
 
 use crate::bus::{Bus, Incoming, MeshPeer};
+use crate::security::zenoh_tls::TlsFiles;
 use crate::swarm::SwarmFile;
 
-/// Weekday working hours of the paper's KPIs: 08:00 to 17:00.
-pub const WORKING_HOURS: (f64, f64) = (8.0, 17.0);
-
+/// The kinds of node process (`vavswarm node <kind>`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum NodeKind {
     Plant,
     Zone,
     Controller,
     Recorder,
+    Site,
+    Shadows,
+    /// A joining host's zenoh router (`--host NAME`).
+    Router,
+}
+
+/// One node of a swarm: its kind and, for a zone, which one. Its name (`plant`, `zone-3`,
+/// ...) is its liveliness token's and its log file's.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    Plant,
+    Zone(u32),
+    Controller,
+    Recorder,
+    /// The plant's stand-in when the zones are field devices: the clock and the records.
+    Site,
+    /// Every `[[shadow]]` controller of the swarm file.
+    Shadows,
+}
+
+impl Role {
+    /// The node's name.
+    pub fn name(&self) -> String {
+        match self {
+            Role::Plant => "plant".into(),
+            Role::Zone(i) => format!("zone-{i}"),
+            Role::Controller => "controller".into(),
+            Role::Recorder => "recorder".into(),
+            Role::Site => "site".into(),
+            Role::Shadows => "shadows".into(),
+        }
+    }
+
+    /// The role its certificate and the access control know it by.
+    pub fn security_role(&self) -> crate::security::Role {
+        use crate::security::Role as S;
+        match self {
+            Role::Plant => S::Plant,
+            Role::Zone(_) => S::Zone,
+            Role::Controller => S::Controller,
+            Role::Recorder => S::Recorder,
+            Role::Site => S::Site,
+            Role::Shadows => S::Shadows,
+        }
+    }
+
+    /// The kind of process that plays it.
+    pub fn kind(&self) -> NodeKind {
+        match self {
+            Role::Plant => NodeKind::Plant,
+            Role::Zone(_) => NodeKind::Zone,
+            Role::Controller => NodeKind::Controller,
+            Role::Recorder => NodeKind::Recorder,
+            Role::Site => NodeKind::Site,
+            Role::Shadows => NodeKind::Shadows,
+        }
+    }
+
+    /// The arguments of `vavswarm` that start it, before the bus flags.
+    pub fn args(&self, swarm_file: &std::path::Path) -> Vec<String> {
+        let kind = self
+            .kind()
+            .to_possible_value()
+            .map(|v| v.get_name().to_string());
+        let mut args = vec![
+            "node".to_string(),
+            kind.unwrap_or_default(),
+            "--swarm".into(),
+            swarm_file.display().to_string(),
+        ];
+        if let Role::Zone(i) = self {
+            args.extend(["--zone".to_string(), i.to_string()]);
+        }
+        args
+    }
 }
 
 /// `vavswarm node <kind>`: one node of a swarm (the launcher starts these).
@@ -54,6 +130,9 @@ pub struct NodeArgs {
     /// The zone index (zone nodes only).
     #[arg(long)]
     pub zone: Option<u32>,
+    /// The host whose router this is (router nodes only).
+    #[arg(long)]
+    pub host: Option<String>,
 }
 
 /// Runs `then` on a thread of its own once the process that started this one has gone
@@ -83,21 +162,29 @@ pub fn exit_with_parent() {
 /// How a node joins its swarm's bus.
 #[derive(Debug, Clone)]
 pub enum Link {
-    /// As a client of the router at this endpoint.
-    Router(String),
+    /// As a client of the router at this endpoint, over TLS with these files if given.
+    Router {
+        endpoint: String,
+        tls: Option<TlsFiles>,
+    },
     /// As mesh peer `me`, linked to each of `peers`.
     Mesh { me: MeshPeer, peers: Vec<MeshPeer> },
 }
 
 impl Link {
-    /// The link a node's `--endpoint`, or `--listen` and `--peer`, flags name.
+    /// The link a node's `--endpoint`, or `--listen` and `--peer`, flags name; to a router
+    /// over TLS with `tls`, the node's files, when the swarm has certificates.
     pub fn from_flags(
         endpoint: Option<&String>,
         listen: Option<&MeshPeer>,
         peers: &[MeshPeer],
+        tls: Option<TlsFiles>,
     ) -> Result<Link> {
         Ok(match (endpoint, listen) {
-            (Some(endpoint), None) => Link::Router(endpoint.clone()),
+            (Some(endpoint), None) => Link::Router {
+                endpoint: endpoint.clone(),
+                tls,
+            },
             (None, Some(me)) => Link::Mesh {
                 me: me.clone(),
                 peers: peers.to_vec(),
@@ -111,7 +198,9 @@ impl Link {
     /// Joins the bus of run `run_id` this way; a mesh peer waits up to `startup` for its links.
     pub fn connect(&self, run_id: &str, low_latency: bool, startup: Duration) -> Result<Bus> {
         match self {
-            Link::Router(endpoint) => Bus::connect(endpoint, run_id, low_latency),
+            Link::Router { endpoint, tls } => {
+                Bus::connect(endpoint, run_id, low_latency, tls.as_ref())
+            }
             Link::Mesh { me, peers } => Bus::join_mesh(me, peers, run_id, low_latency, startup),
         }
     }
@@ -121,25 +210,43 @@ impl Link {
 pub fn run(args: NodeArgs) -> Result<()> {
     exit_with_parent();
     let swarm = SwarmFile::load(&args.swarm)?;
-    let link = Link::from_flags(args.endpoint.as_ref(), args.listen.as_ref(), &args.peer)?;
-    let run_dir = args.swarm.parent().map(PathBuf::from).unwrap_or_default();
-    let (name, outcome) = match args.kind {
-        NodeKind::Plant => ("plant".to_string(), plant::run(&swarm, &run_dir, &link)),
-        NodeKind::Zone => {
-            let Some(zone) = args.zone else {
-                bail!("a zone node needs --zone <index>")
+    let role = match args.kind {
+        NodeKind::Router => {
+            let Some(host) = &args.host else {
+                bail!("a router node needs --host <name>")
             };
-            (format!("zone-{zone}"), zone::run(&swarm, zone, &link))
+            return router::run(&swarm, host);
         }
-        NodeKind::Controller => (
-            "controller".to_string(),
-            controller::run(&swarm, &run_dir, &link),
-        ),
-        NodeKind::Recorder => (
-            "recorder".to_string(),
-            recorder::run(&swarm, &run_dir, &link),
-        ),
+        NodeKind::Plant => Role::Plant,
+        NodeKind::Zone => match args.zone {
+            Some(zone) => Role::Zone(zone),
+            None => bail!("a zone node needs --zone <index>"),
+        },
+        NodeKind::Controller => Role::Controller,
+        NodeKind::Recorder => Role::Recorder,
+        NodeKind::Site => Role::Site,
+        NodeKind::Shadows => Role::Shadows,
     };
+    // Across hosts with certificates: this node's own, on the host it is placed on.
+    let tls = swarm
+        .host_of(&role)
+        .and_then(|host| swarm.tls_files(host, role.security_role()));
+    let link = Link::from_flags(
+        args.endpoint.as_ref(),
+        args.listen.as_ref(),
+        &args.peer,
+        tls,
+    )?;
+    let run_dir = args.swarm.parent().map(PathBuf::from).unwrap_or_default();
+    let outcome = match role {
+        Role::Plant => plant::run(&swarm, &run_dir, &link),
+        Role::Zone(zone) => zone::run(&swarm, &run_dir, zone, &link),
+        Role::Controller => controller::run(&swarm, &run_dir, &link),
+        Role::Recorder => recorder::run(&swarm, &run_dir, &link),
+        Role::Site => site::run(&swarm, &run_dir, &link),
+        Role::Shadows => shadows::run(&swarm, &run_dir, &link),
+    };
+    let name = role.name();
     cpu::record(&run_dir, &name);
     outcome
 }
@@ -179,64 +286,177 @@ pub fn next_event(
     events.recv_timeout(wait.saturating_sub(started.elapsed()))
 }
 
-/// Whether a step starts in the paper's working hours.
-pub fn working_hours(time: &PlantTime) -> bool {
-    time.in_hours(WORKING_HOURS.0, WORKING_HOURS.1)
+/// Which nodes are there, from the liveliness events: alive (their own token), and supervised
+/// (their supervisor's token: it runs them, or will start them again after a crash). In a
+/// lock-step run a node is waited for while it is present — alive or supervised —, so a slow
+/// or restarting node is not taken for a dead one.
+#[derive(Debug, Clone, Default)]
+pub struct Presence {
+    alive: BTreeSet<String>,
+    supervised: BTreeSet<String>,
+    /// Nodes seen leave for good, and not back since.
+    left: BTreeSet<String>,
 }
 
-/// The wire form of the plant's calendar.
-pub fn sim_time(t: &PlantTime) -> SimTime {
-    SimTime {
-        month: t.month.into(),
-        day: t.day.into(),
-        day_of_week: t.day_of_week.into(),
-        holiday: t.holiday,
-        day_of_year: t.day_of_year.into(),
-        hour_of_day: t.hour_of_day,
-        step_hours: t.step_hours,
+/// What a liveliness event changed.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum PresenceChange {
+    /// The node declared itself alive (it started, or started again).
+    Arrived(String),
+    /// The node is neither alive nor supervised any more: gone for good.
+    Gone(String),
+    /// Something else changed (a node died but will be restarted, a supervisor took a node on).
+    Other,
+}
+
+impl Presence {
+    /// Takes `event` if it is a liveliness event.
+    pub fn update(&mut self, event: &Incoming) -> Option<PresenceChange> {
+        let (node, was) = match event {
+            Incoming::Alive { node, alive } => {
+                let was = self.present(node);
+                if *alive {
+                    self.alive.insert(node.clone());
+                    self.left.remove(node);
+                    return Some(PresenceChange::Arrived(node.clone()));
+                }
+                self.alive.remove(node);
+                (node, was)
+            }
+            Incoming::Supervised { node, present } => {
+                let was = self.present(node);
+                if *present {
+                    self.supervised.insert(node.clone());
+                } else {
+                    self.supervised.remove(node);
+                }
+                (node, was)
+            }
+            _ => return None,
+        };
+        Some(if was && !self.present(node) {
+            self.left.insert(node.clone());
+            PresenceChange::Gone(node.clone())
+        } else {
+            if self.present(node) {
+                self.left.remove(node);
+            }
+            PresenceChange::Other
+        })
+    }
+
+    /// Whether `node` has declared itself alive and is still.
+    pub fn alive(&self, node: &str) -> bool {
+        self.alive.contains(node)
+    }
+
+    /// Whether `node` is worth waiting for: alive, or supervised (running or restarting).
+    pub fn present(&self, node: &str) -> bool {
+        self.alive.contains(node) || self.supervised.contains(node)
+    }
+
+    /// Whether `node` is to be waited for by a node that may have just started: unless it was
+    /// seen leave for good. A node learns who is there a moment after it subscribes, and the
+    /// first messages of a step can come before that; one not heard of yet is not gone.
+    pub fn awaited(&self, node: &str) -> bool {
+        !self.left.contains(node)
     }
 }
 
-/// The header of a step's messages.
-pub fn header(run_id: &str, episode: u32, step: u64, t: &PlantTime) -> Header {
-    Header {
-        run_id: run_id.to_string(),
-        episode,
-        step,
-        sim_hours: (f64::from(t.day_of_year) - 1.0) * 24.0 + t.hour_of_day,
-    }
+/// The stepper's start-up wait: every other node of `swarm` alive within `timeouts.startup_s`,
+/// a missing one named with its host; returns who is there.
+pub fn wait_for_swarm(events: &Receiver<Incoming>, swarm: &SwarmFile) -> Result<Presence> {
+    let mut presence = Presence::default();
+    wait_for_nodes(
+        events,
+        &swarm.expected_nodes(),
+        swarm.timeouts.startup(),
+        &mut presence,
+        &|node| swarm.node_label(node),
+    )?;
+    Ok(presence)
 }
 
-/// Waits until every node in `expected` has declared itself alive; names the missing ones
-/// when `timeout` passes.
+/// Waits until every node in `expected` has declared itself alive, keeping track of who is
+/// there in `presence`; names the missing ones when `timeout` passes, as `label` puts them
+/// (with their host, in a swarm across hosts).
 pub fn wait_for_nodes(
     events: &Receiver<Incoming>,
     expected: &[String],
     timeout: Duration,
+    presence: &mut Presence,
+    label: &dyn Fn(&str) -> String,
 ) -> Result<()> {
-    let mut missing: BTreeSet<&str> = expected.iter().map(String::as_str).collect();
     let deadline = Instant::now() + timeout;
-    while !missing.is_empty() {
+    loop {
+        let missing: Vec<&str> = expected
+            .iter()
+            .map(String::as_str)
+            .filter(|n| !presence.alive(n))
+            .collect();
+        if missing.is_empty() {
+            return Ok(());
+        }
         match events.recv_timeout(deadline.saturating_duration_since(Instant::now())) {
-            Ok(Incoming::Alive { node, alive: true }) => {
-                missing.remove(node.as_str());
+            Ok(event) => {
+                presence.update(&event);
             }
-            Ok(_) => {}
             Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => {
+                let mut missing: Vec<String> = missing.into_iter().map(label).collect();
+                missing.sort_unstable();
                 bail!(
                     "these nodes did not come alive within {:.0} s: {} (see their logs in the run folder)",
                     timeout.as_secs_f64(),
-                    missing.into_iter().collect::<Vec<_>>().join(", ")
+                    missing.join(", ")
                 );
             }
         }
     }
-    Ok(())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_supervised_node_stays_present_while_it_restarts() {
+        let mut p = Presence::default();
+        let alive = |alive| Incoming::Alive {
+            node: "zone-1".into(),
+            alive,
+        };
+        let supervised = |present| Incoming::Supervised {
+            node: "zone-1".into(),
+            present,
+        };
+        assert_eq!(p.update(&supervised(true)), Some(PresenceChange::Other));
+        assert_eq!(
+            p.update(&alive(true)),
+            Some(PresenceChange::Arrived("zone-1".into()))
+        );
+        // Killed: its own token goes, its supervisor's stays while it restarts.
+        assert_eq!(p.update(&alive(false)), Some(PresenceChange::Other));
+        assert!(p.present("zone-1") && !p.alive("zone-1"));
+        assert_eq!(
+            p.update(&alive(true)),
+            Some(PresenceChange::Arrived("zone-1".into()))
+        );
+        // Out of restarts: both go.
+        assert_eq!(p.update(&alive(false)), Some(PresenceChange::Other));
+        assert_eq!(
+            p.update(&supervised(false)),
+            Some(PresenceChange::Gone("zone-1".into()))
+        );
+        assert!(!p.present("zone-1"));
+        // A node nobody supervises is gone when its own token goes.
+        let mut p = Presence::default();
+        p.update(&alive(true));
+        assert_eq!(
+            p.update(&alive(false)),
+            Some(PresenceChange::Gone("zone-1".into()))
+        );
+        assert_eq!(p.update(&Incoming::Undecodable { key: "x".into() }), None);
+    }
 
     #[test]
     fn waiting_for_nodes_names_the_missing_ones() {
@@ -254,9 +474,16 @@ mod tests {
             alive: true,
         })
         .unwrap();
-        let err = wait_for_nodes(&rx, &expected, Duration::from_millis(50))
-            .unwrap_err()
-            .to_string();
+        let mut presence = Presence::default();
+        let err = wait_for_nodes(
+            &rx,
+            &expected,
+            Duration::from_millis(50),
+            &mut presence,
+            &|n| n.to_string(),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(
             err.contains("controller, zone-0") && !err.contains("zone-1"),
             "{err}"
@@ -276,6 +503,14 @@ mod tests {
             alive: true,
         })
         .unwrap();
-        wait_for_nodes(&rx, &expected, Duration::from_millis(50)).unwrap_or_else(|e| panic!("{e}"));
+        wait_for_nodes(
+            &rx,
+            &expected,
+            Duration::from_millis(50),
+            &mut presence,
+            &|n| n.to_string(),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert!(presence.alive("controller") && presence.alive("stranger"));
     }
 }

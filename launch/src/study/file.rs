@@ -348,8 +348,8 @@ fn grid_axes(grid: &toml::Table) -> Result<Vec<(String, Vec<Value>)>> {
 }
 
 /// The fields of a points or grid table, by path. A quoted key with dots
-/// (`"controller.dqn.reward.eta_e" = 5`) is a whole path and its value is set as it is, a
-/// table included; an unquoted one (`controller.dqn.reward.eta_e = 5`) is TOML's nesting,
+/// (`"controller.reward.eta_e" = 5`) is a whole path and its value is set as it is, a
+/// table included; an unquoted one (`controller.reward.eta_e = 5`) is TOML's nesting,
 /// followed down to the values.
 fn flatten(table: &toml::Table, prefix: &str, out: &mut Vec<(String, Value)>) {
     for (key, value) in table {
@@ -369,7 +369,7 @@ fn flatten(table: &toml::Table, prefix: &str, out: &mut Vec<(String, Value)>) {
 fn check_path(path: &str) -> Result<(), String> {
     if path.split('.').any(str::is_empty) {
         return Err(format!(
-            "{path:?} is not a field path (names separated by single dots, e.g. controller.dqn.reward.eta_e)"
+            "{path:?} is not a field path (names separated by single dots, e.g. controller.reward.eta_e)"
         ));
     }
     Ok(())
@@ -426,7 +426,7 @@ fn paths_of(points: &[Point]) -> Vec<String> {
 }
 
 /// The shortest tail of each path's names that no other path ends with: `eta_e` for
-/// `controller.dqn.reward.eta_e`, `learner.seed` and `mpc.seed` when both seeds vary.
+/// `controller.reward.eta_e`, `learner.seed` and `mpc.seed` when both seeds vary.
 pub fn labels(paths: &[String]) -> Vec<String> {
     let tail = |path: &str, k: usize| {
         let names: Vec<&str> = path.split('.').collect();
@@ -608,14 +608,14 @@ fn expand_task(base: &toml::Table, point: &Point, seed: u64) -> Result<SwarmFile
             sets()
         )
     })?;
-    if swarm.controller.checkpoint_file().is_none() {
+    if !swarm.controller.spec.learns() {
         bail!(
             "point {}: controller.kind is {:?}, which does not learn; a study trains every point: use dqn, maddpg or mpc",
             point.id,
-            swarm.controller.kind
+            swarm.controller.spec.kind()
         );
     }
-    crate::train::set_seed(&mut swarm.controller, seed);
+    swarm.controller.spec.set_seed(seed);
     Ok(swarm)
 }
 
@@ -673,6 +673,14 @@ mod tests {
         assert!(err.contains(needle), "{text}\n-> {err}\nlacks {needle:?}");
     }
 
+    /// The DQN settings of a task's swarm file.
+    fn dqn(swarm: &SwarmFile) -> vavswarm_agents::DqnConfig {
+        match &swarm.controller.spec {
+            crate::controllers::ControllerSpec::Dqn(c) => c.clone(),
+            other => panic!("not a DQN: {other:?}"),
+        }
+    }
+
     fn ids(s: &Study) -> Vec<&str> {
         s.points.iter().map(|p| p.id.as_str()).collect()
     }
@@ -683,8 +691,8 @@ mod tests {
 base = "base.toml"
 seeds = [1]
 [grid]
-"controller.dqn.reward.eta_e" = [1, 2.5]
-"controller.dqn.reward.eta_t" = [1.0, 5, 10]
+"controller.reward.eta_e" = [1, 2.5]
+"controller.reward.eta_t" = [1.0, 5, 10]
 "#);
         assert_eq!(
             ids(&s),
@@ -699,14 +707,14 @@ seeds = [1]
         );
         assert_eq!(s.tasks.len(), 6);
         let swarm: SwarmFile = toml::from_str(&s.tasks[5].swarm_text).unwrap();
-        let reward = swarm.controller.dqn_config().reward;
+        let reward = dqn(&swarm).reward;
         assert_eq!((reward.eta_e, reward.eta_t), (2.5, 10.0));
         // Unquoted dotted keys nest, and mean the same paths.
         let nested = ok(r#"
 base = "base.toml"
 [grid]
-controller.dqn.reward.eta_e = [1, 2.5]
-controller.dqn.reward.eta_t = [1.0, 5, 10]
+controller.reward.eta_e = [1, 2.5]
+controller.reward.eta_t = [1.0, 5, 10]
 "#);
         assert_eq!(ids(&nested), ids(&s));
         assert_eq!(nested.tasks, s.tasks);
@@ -717,20 +725,20 @@ controller.dqn.reward.eta_t = [1.0, 5, 10]
         let s = ok(r#"
 base = "base.toml"
 [[points]]
-"controller.dqn.reward.eta_e" = 10
-"controller.dqn.reward.eta_t" = 1
+"controller.reward.eta_e" = 10
+"controller.reward.eta_t" = 1
 [[points]]
-"controller.dqn.reward.eta_t" = 2
-"controller.dqn.reward.eta_e" = 1
+"controller.reward.eta_t" = 2
+"controller.reward.eta_e" = 1
 "#);
         assert_eq!(ids(&s), ["eta_e=10,eta_t=1", "eta_e=1,eta_t=2"]);
         let s = ok(r#"
 base = "base.toml"
-grid = { "controller.dqn.reward.eta_s" = [0, 6] }
+grid = { "controller.reward.eta_s" = [0, 6] }
 [[points]]
-"controller.dqn.reward.eta_e" = 10
+"controller.reward.eta_e" = 10
 [[points]]
-"controller.dqn.reward.eta_e" = 1
+"controller.reward.eta_e" = 1
 "#);
         assert_eq!(
             ids(&s),
@@ -752,14 +760,14 @@ grid = { "controller.dqn.reward.eta_s" = [0, 6] }
         let s = ok(r#"
 base = "base.toml"
 seeds = [7, 2]
-grid = { "controller.dqn.reward.eta_e" = [1, 5] }
+grid = { "controller.reward.eta_e" = [1, 5] }
 "#);
         let runs: Vec<(usize, u64)> = s.tasks.iter().map(|t| (t.point, t.seed)).collect();
         assert_eq!(runs, [(0, 7), (0, 2), (1, 7), (1, 2)]);
         for t in &s.tasks {
             assert_eq!(t.index, t.point * 2 + usize::from(t.seed == 2));
             let swarm: SwarmFile = toml::from_str(&t.swarm_text).unwrap();
-            assert_eq!(swarm.controller.dqn_config().learner.seed, t.seed);
+            assert_eq!(dqn(&swarm).learner.seed, t.seed);
         }
         assert_eq!(ok("base = \"base.toml\"\n").seeds, [1]);
         bad("base = \"base.toml\"\nseeds = []\n", "no seeds");
@@ -784,11 +792,11 @@ grid = { "controller.dqn.reward.eta_e" = [1, 5] }
         bad("base = \"base.toml\"\nepochs = 0\n", "epochs: 0");
         bad("base = \"base.toml\"\nname = \"a b\"\n", "name: \"a b\"");
         bad(
-            "base = \"base.toml\"\ngrid = { \"controller.dqn.reward.eta_e\" = 5 }\n",
-            "grid.\"controller.dqn.reward.eta_e\": 5 is one value",
+            "base = \"base.toml\"\ngrid = { \"controller.reward.eta_e\" = 5 }\n",
+            "grid.\"controller.reward.eta_e\": 5 is one value",
         );
         bad(
-            "base = \"base.toml\"\ngrid = { \"controller.dqn.reward.eta_e\" = [] }\n",
+            "base = \"base.toml\"\ngrid = { \"controller.reward.eta_e\" = [] }\n",
             "no values",
         );
         bad(
@@ -804,7 +812,7 @@ grid = { "controller.dqn.reward.eta_e" = [1, 5] }
             "\"phoenix\" is listed twice",
         );
         bad(
-            "base = \"base.toml\"\ngrid = { \"controller.dqn.reward.eta_e\" = [1] }\n[[paper]]\npoint = \"eta_e=2\"\n",
+            "base = \"base.toml\"\ngrid = { \"controller.reward.eta_e\" = [1] }\n[[paper]]\npoint = \"eta_e=2\"\n",
             "paper[0].point: \"eta_e=2\" is not a point of this study (its points: eta_e=1)",
         );
         bad(
@@ -816,11 +824,11 @@ grid = { "controller.dqn.reward.eta_e" = [1, 5] }
             "saving",
         );
         bad(
-            "base = \"base.toml\"\ngrid = { \"controller.dqn.reward.eta_e\" = [1] }\n[[points]]\n\"controller.dqn.reward.eta_e\" = 2\n",
-            "points[0]: \"controller.dqn.reward.eta_e\" is also in [grid]",
+            "base = \"base.toml\"\ngrid = { \"controller.reward.eta_e\" = [1] }\n[[points]]\n\"controller.reward.eta_e\" = 2\n",
+            "points[0]: \"controller.reward.eta_e\" is also in [grid]",
         );
         bad(
-            "base = \"base.toml\"\n[[points]]\n\"controller.dqn.reward.eta_e\" = 2\n[[points]]\n\"controller.dqn.reward.eta_e\" = 2.0\n",
+            "base = \"base.toml\"\n[[points]]\n\"controller.reward.eta_e\" = 2\n[[points]]\n\"controller.reward.eta_e\" = 2.0\n",
             "point 1 and point 2 are both \"eta_e=2\"",
         );
         // The base must train.
@@ -837,8 +845,8 @@ grid = { "controller.dqn.reward.eta_e" = [1, 5] }
     #[test]
     fn an_unknown_path_is_an_error_naming_it() {
         bad(
-            "base = \"base.toml\"\ngrid = { \"controller.dqn.reward.eta_x\" = [1] }\n",
-            "point eta_x=1: the base with controller.dqn.reward.eta_x = 1 is not a valid swarm file: unknown field `eta_x`",
+            "base = \"base.toml\"\ngrid = { \"controller.reward.eta_x\" = [1] }\n",
+            "point eta_x=1: the base with controller.reward.eta_x = 1 is not a valid swarm file: unknown field `eta_x`",
         );
         bad(
             "base = \"base.toml\"\ngrid = { \"scenrio.location\" = [\"miami\"] }\n",
@@ -867,7 +875,7 @@ grid = { "controller.dqn.reward.eta_e" = [1, 5] }
         let paths: Vec<String> = [
             "controller.dqn.learner.seed",
             "controller.mpc.seed",
-            "controller.dqn.reward.eta_e",
+            "controller.reward.eta_e",
             "name",
         ]
         .map(String::from)

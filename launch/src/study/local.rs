@@ -43,7 +43,7 @@ impl<'a> Progress<'a> {
             .map(|t| t.units_done(study, &study.task_dir(out, t)))
             .collect();
         let total = tasks.len() as u64 * task::units(study) - at_start.iter().sum::<u64>();
-        let bar = crate::baseline::count_progress(total, "run", &study.name, show);
+        let bar = crate::console::count_progress(total, "run", &study.name, show);
         Progress {
             study,
             out,

@@ -5,7 +5,6 @@
 //! skipped and an interrupted one resumes from its last checkpoint. The result is a table
 //! (Markdown, CSV, JSON) and figures, built from the task folders (`--collect` alone).
 
-pub mod bench;
 pub mod collect;
 pub mod file;
 pub mod local;

@@ -313,7 +313,7 @@ mod tests {
         std::fs::write(
             &file,
             format!(
-                "base = \"base.toml\"\nseeds = 2\nepochs = {epochs}\nlocations = [\"phoenix\"]\n[grid]\n\"controller.dqn.reward.eta_e\" = [1, 5]\n"
+                "base = \"base.toml\"\nseeds = 2\nepochs = {epochs}\nlocations = [\"phoenix\"]\n[grid]\n\"controller.reward.eta_e\" = [1, 5]\n"
             ),
         )
         .unwrap();
