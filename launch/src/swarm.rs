@@ -798,19 +798,26 @@ impl SwarmFile {
             .with_context(|| format!("{} is not a valid swarm file", path.display()))?;
         // Absolute, so that the copy in the run folder, which every node reads, names the same
         // files.
-        let folder = path.parent().filter(|p| !p.as_os_str().is_empty());
-        let base = std::path::absolute(folder.unwrap_or(Path::new(".")))
-            .with_context(|| format!("cannot resolve the folder of {}", path.display()))?;
-        swarm.resolve_registries(&base);
-        if let Some(certs) = &mut swarm.security.certs
-            && certs.is_relative()
-        {
-            *certs = base.join(&*certs);
-        }
+        swarm.resolve_relative_to(path)?;
         swarm
             .validate()
             .with_context(|| format!("{} is not a valid swarm file", path.display()))?;
         Ok(swarm)
+    }
+
+    /// Makes the file's relative paths (point registries, certificates) absolute from the
+    /// folder of `path`, the file they were written in.
+    pub fn resolve_relative_to(&mut self, path: &Path) -> Result<()> {
+        let folder = path.parent().filter(|p| !p.as_os_str().is_empty());
+        let base = std::path::absolute(folder.unwrap_or(Path::new(".")))
+            .with_context(|| format!("cannot resolve the folder of {}", path.display()))?;
+        self.resolve_registries(&base);
+        if let Some(certs) = &mut self.security.certs
+            && certs.is_relative()
+        {
+            *certs = base.join(&*certs);
+        }
+        Ok(())
     }
 
     /// Checks every field, naming the bad one.

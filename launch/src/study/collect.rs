@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use vavswarm_report::pareto::{self, Goal, Scatter, ScatterPoint, ScatterSeries};
 use vavswarm_report::sweep::{self, Sweep, SweepPanel, SweepPoint, SweepSeries};
 
-use super::file::{PaperRow, Study, labels, show_value};
+use super::file::{OperatingPoint, PaperRow, Study, labels, show_value};
 use super::task;
 use crate::output::{thousands, write_json};
 
@@ -91,6 +91,16 @@ pub struct Row {
     pub signal_changes: Stat,
     /// K·h per zone.
     pub discomfort_kh: Stat,
+    pub hvac_mj: Stat,
+    /// Mean distance of the violating steps from 71–74 °F, °F.
+    pub offset_f: Stat,
+    /// Mean variance of the zone temperatures, °F².
+    pub variance_f2: Stat,
+    /// The weather of the run: outdoor dry-bulb mean, maximum, minimum (°F), mean RH (%).
+    pub outdoor_mean_f: Stat,
+    pub outdoor_max_f: Stat,
+    pub outdoor_min_f: Stat,
+    pub outdoor_rh_pct: Stat,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub paper: Option<PaperRow>,
 }
@@ -111,6 +121,203 @@ pub struct Table {
     pub paths: Vec<String>,
     pub rows: Vec<Row>,
     pub missing: Vec<Missing>,
+    /// Each point's training over epochs (its training location), over seeds.
+    pub over_epochs: Vec<EpochRow>,
+    /// The study's operating points, each with the point chosen for it.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub operating_points: Vec<Chosen>,
+}
+
+/// One training epoch of one point, over the seeds that have it (each task's
+/// `train/epochs.json`, written by `vavswarm train`): the run under training, exploring.
+#[derive(Debug, Clone, Serialize)]
+pub struct EpochRow {
+    pub point: String,
+    pub epoch: u32,
+    pub seeds: usize,
+    pub mean_reward: Stat,
+    pub saving_pct: Stat,
+    pub violation_pct: Stat,
+    pub violation_relaxed_pct: Stat,
+}
+
+/// What `epochs.json` holds of each epoch.
+#[derive(Debug, Deserialize)]
+struct EpochFigures {
+    saving_pct: Option<f64>,
+    temperature_violation_pct: Option<f64>,
+    temperature_violation_relaxed_pct: Option<f64>,
+    mean_reward: Option<f64>,
+}
+
+/// The epochs of every point, from whichever of its tasks have trained (finished or not).
+fn over_epochs(study: &Study, out: &Path) -> Vec<EpochRow> {
+    let mut rows = Vec::new();
+    for (p, point) in study.points.iter().enumerate() {
+        let histories: Vec<Vec<EpochFigures>> = study
+            .tasks
+            .iter()
+            .filter(|t| t.point == p)
+            .filter_map(|t| {
+                let path = study.task_dir(out, t).join("train").join("epochs.json");
+                serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
+            })
+            .collect();
+        let longest = histories.iter().map(Vec::len).max().unwrap_or(0);
+        for k in 0..longest {
+            let at: Vec<&EpochFigures> = histories.iter().filter_map(|h| h.get(k)).collect();
+            let stat = |f: fn(&EpochFigures) -> Option<f64>| {
+                Stat::of(at.iter().map(|e| f(e).unwrap_or(f64::NAN)).collect())
+            };
+            rows.push(EpochRow {
+                point: point.id.clone(),
+                epoch: k as u32 + 1,
+                seeds: at.len(),
+                mean_reward: stat(|e| e.mean_reward),
+                saving_pct: stat(|e| e.saving_pct),
+                violation_pct: stat(|e| e.temperature_violation_pct),
+                violation_relaxed_pct: stat(|e| e.temperature_violation_relaxed_pct),
+            });
+        }
+    }
+    rows
+}
+
+/// `epochs.csv`: a row per point and epoch.
+pub fn epochs_csv(table: &Table) -> String {
+    let mut out = String::from(
+        "point,epoch,seeds,mean_reward,mean_reward_half_range,saving_pct,saving_pct_half_range,violation_pct,violation_pct_half_range,violation_relaxed_pct,violation_relaxed_pct_half_range\n",
+    );
+    for r in &table.over_epochs {
+        let mut cells = vec![csv_field(&r.point), r.epoch.to_string(), r.seeds.to_string()];
+        for s in [
+            &r.mean_reward,
+            &r.saving_pct,
+            &r.violation_pct,
+            &r.violation_relaxed_pct,
+        ] {
+            cells.push(csv_number(s.mean));
+            cells.push(csv_number(s.half_range));
+        }
+        out.push_str(&cells.join(","));
+        out.push('\n');
+    }
+    out
+}
+
+/// The figure over epochs: reward, saving and both violations, a line per point, the
+/// seeds' range as its band; `None` with fewer than two epochs.
+fn epochs_figure(study: &Study, table: &Table) -> Option<Sweep> {
+    if study.epochs < 2 {
+        return None;
+    }
+    let panel = |y_label: &str, get: fn(&EpochRow) -> &Stat| SweepPanel {
+        y_label: y_label.into(),
+        series: study
+            .points
+            .iter()
+            .map(|p| SweepSeries {
+                name: p.id.clone(),
+                points: table
+                    .over_epochs
+                    .iter()
+                    .filter(|r| r.point == p.id)
+                    .map(|r| SweepPoint {
+                        x: f64::from(r.epoch),
+                        y: get(r).mean,
+                        spread: get(r).spread(),
+                    })
+                    .collect(),
+            })
+            .filter(|s| !s.points.is_empty())
+            .collect(),
+    };
+    let figure = Sweep {
+        title: format!(
+            "{}: training over epochs, {} (band: the seeds' range)",
+            study.name,
+            where_trained(study)
+        ),
+        x_label: "epoch".into(),
+        panels: vec![
+            panel("Reward per step", |r| &r.mean_reward),
+            panel("Saving (%)", |r| &r.saving_pct),
+            panel("Outside 71–74 °F (%)", |r| &r.violation_pct),
+            panel("Outside 68–77 °F (%)", |r| &r.violation_relaxed_pct),
+        ],
+    };
+    figure.panels[0].series.iter().any(|s| s.points.len() >= 2).then_some(figure)
+}
+
+/// An operating point and the row chosen for it: the point whose mean CCR at its training
+/// location is nearest the one aimed at (`None` while no point is evaluated).
+#[derive(Debug, Clone, Serialize)]
+pub struct Chosen {
+    pub wanted: OperatingPoint,
+    /// Index into [`Table::rows`].
+    pub row: Option<usize>,
+    /// The chosen row's CCR, %.
+    pub ccr_pct: f64,
+}
+
+/// For each operating point, the trained-location row nearest its CCR (the first on a tie).
+fn choose(points: &[OperatingPoint], rows: &[Row]) -> Vec<Chosen> {
+    points
+        .iter()
+        .map(|op| {
+            let best = rows
+                .iter()
+                .enumerate()
+                .filter(|(_, r)| r.trained && r.violation_pct.mean.is_finite())
+                .map(|(i, r)| (i, 100.0 - r.violation_pct.mean))
+                .min_by(|a, b| (a.1 - op.ccr_pct).abs().total_cmp(&(b.1 - op.ccr_pct).abs()));
+            Chosen {
+                wanted: op.clone(),
+                row: best.map(|b| b.0),
+                ccr_pct: best.map_or(f64::NAN, |b| b.1),
+            }
+        })
+        .collect()
+}
+
+/// The operating points' table: each beside the paper's row of the same CCR.
+fn operating_markdown(table: &Table) -> String {
+    let mut t = String::from(
+        "| operating point | chosen point | CCR % | saving % | outside 71-74 F % | outside 68-77 F % | humidity % | signal changes | saving % (paper) | outside 71-74 F % (paper) | humidity % (paper) | signal changes (paper) |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    let paper = |v: Option<f64>, count: bool| match v {
+        None => "-".to_string(),
+        Some(v) if count => thousands(v),
+        Some(v) => format!("{v:.2}"),
+    };
+    for c in &table.operating_points {
+        let w = &c.wanted;
+        let name = w
+            .label
+            .clone()
+            .unwrap_or_else(|| format!("@ {} % CCR", w.ccr_pct));
+        let ours = match c.row.map(|i| &table.rows[i]) {
+            Some(r) => format!(
+                "{} | {:.2} | {} | {} | {} | {} | {}",
+                r.point,
+                c.ccr_pct,
+                r.saving_pct.show(2),
+                r.violation_pct.show(2),
+                r.violation_relaxed_pct.show(2),
+                r.humidity_violation_pct.show(2),
+                r.signal_changes.show_count()
+            ),
+            None => "- | - | - | - | - | - | -".into(),
+        };
+        t.push_str(&format!(
+            "| {name} | {ours} | {} | {} | {} | {} |\n",
+            paper(w.saving_pct, false),
+            paper(w.violation_pct, false),
+            paper(w.humidity_violation_pct, false),
+            paper(w.signal_changes, true)
+        ));
+    }
+    t
 }
 
 /// The frozen run's figures in a task's `evaluation/evaluation.json` (written by
@@ -123,6 +330,8 @@ struct EvaluationRow {
 
 #[derive(Debug, Deserialize)]
 struct Figures {
+    run_folder: std::path::PathBuf,
+    hvac_mj: Option<f64>,
     saving_pct: Option<f64>,
     temperature_violation_pct: Option<f64>,
     temperature_violation_relaxed_pct: Option<f64>,
@@ -131,50 +340,158 @@ struct Figures {
     discomfort_kh: Option<f64>,
 }
 
-/// The figures of one metric: name in the tables, getter of ours, getter of the paper's.
+/// What a frozen run's own files say beyond its evaluation row: the offset and variance
+/// from its `summary.json`, the weather from its `steps.csv`. NaN where a file lacks it.
+#[derive(Debug, Clone, Copy)]
+struct RunExtras {
+    offset_f: f64,
+    variance_f2: f64,
+    outdoor_mean_f: f64,
+    outdoor_max_f: f64,
+    outdoor_min_f: f64,
+    outdoor_rh_pct: f64,
+}
+
+impl RunExtras {
+    /// The run in `dir`.
+    fn read(dir: &Path) -> RunExtras {
+        let summary = crate::train::read_json(&dir.join("summary.json")).unwrap_or_default();
+        let e = &summary["kpis"]["episodes"][0];
+        let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+        let (mut n, mut sum_f, mut max_f, mut min_f, mut sum_rh) =
+            (0u64, 0.0, f64::NEG_INFINITY, f64::INFINITY, 0.0);
+        if let Ok(text) = std::fs::read_to_string(dir.join("steps.csv")) {
+            let mut lines = text.lines();
+            let head: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+            let col = |name: &str| head.iter().position(|h| *h == name);
+            if let (Some(t), Some(rh)) = (col("outdoor_c"), col("outdoor_rh")) {
+                for line in lines {
+                    let cells: Vec<&str> = line.split(',').collect();
+                    let get = |k: usize| cells.get(k).and_then(|c| c.parse::<f64>().ok());
+                    if let (Some(c), Some(h)) = (get(t), get(rh)) {
+                        let t_f = c * 9.0 / 5.0 + 32.0;
+                        n += 1;
+                        sum_f += t_f;
+                        max_f = max_f.max(t_f);
+                        min_f = min_f.min(t_f);
+                        sum_rh += h;
+                    }
+                }
+            }
+        }
+        let mean = |sum: f64| if n == 0 { f64::NAN } else { sum / n as f64 };
+        RunExtras {
+            offset_f: f(&e["comfort"]["mean_offset_f"]),
+            variance_f2: f(&e["heat_transfer"]["variance_f2"]),
+            outdoor_mean_f: mean(sum_f),
+            outdoor_max_f: if n == 0 { f64::NAN } else { max_f },
+            outdoor_min_f: if n == 0 { f64::NAN } else { min_f },
+            outdoor_rh_pct: mean(sum_rh),
+        }
+    }
+}
+
+/// The figures of one metric: name in the tables, its key, getter of ours, getter of the
+/// paper's, and whether the Markdown table always shows it (the others show only where the
+/// paper gives them; the CSV and JSON hold every one).
 type Metric = (
     &'static str,
     &'static str,
     fn(&Row) -> &Stat,
     fn(&PaperRow) -> Option<f64>,
+    bool,
 );
 
-const METRICS: [Metric; 6] = [
+const METRICS: [Metric; 13] = [
     (
         "saving %",
         "saving_pct",
         |r| &r.saving_pct,
         |p| p.saving_pct,
+        true,
     ),
     (
         "outside 71-74 F %",
         "violation_pct",
         |r| &r.violation_pct,
         |p| p.violation_pct,
+        true,
     ),
     (
         "outside 68-77 F %",
         "violation_relaxed_pct",
         |r| &r.violation_relaxed_pct,
         |p| p.violation_relaxed_pct,
+        true,
     ),
     (
         "humidity %",
         "humidity_violation_pct",
         |r| &r.humidity_violation_pct,
         |p| p.humidity_violation_pct,
+        true,
     ),
     (
         "signal changes",
         "signal_changes",
         |r| &r.signal_changes,
         |p| p.signal_changes,
+        true,
     ),
     (
         "K.h per zone",
         "discomfort_kh",
         |r| &r.discomfort_kh,
         |p| p.discomfort_kh,
+        true,
+    ),    (
+        "HVAC MJ",
+        "hvac_mj",
+        |r| &r.hvac_mj,
+        |p| p.hvac_mj,
+        false,
+    ),
+    (
+        "offset F",
+        "offset_f",
+        |r| &r.offset_f,
+        |p| p.offset_f,
+        false,
+    ),
+    (
+        "variance F2",
+        "variance_f2",
+        |r| &r.variance_f2,
+        |p| p.variance_f2,
+        false,
+    ),
+    (
+        "outdoor mean F",
+        "outdoor_mean_f",
+        |r| &r.outdoor_mean_f,
+        |p| p.outdoor_mean_f,
+        false,
+    ),
+    (
+        "outdoor max F",
+        "outdoor_max_f",
+        |r| &r.outdoor_max_f,
+        |p| p.outdoor_max_f,
+        false,
+    ),
+    (
+        "outdoor min F",
+        "outdoor_min_f",
+        |r| &r.outdoor_min_f,
+        |p| p.outdoor_min_f,
+        false,
+    ),
+    (
+        "outdoor RH %",
+        "outdoor_rh_pct",
+        |r| &r.outdoor_rh_pct,
+        |p| p.outdoor_rh_pct,
+        false,
     ),
 ];
 
@@ -184,7 +501,7 @@ pub fn collect(study: &Study, out: &Path) -> Result<Table> {
     let mut missing = Vec::new();
     for (p, point) in study.points.iter().enumerate() {
         // Per seed: its evaluation rows.
-        let mut evaluated: Vec<(u64, Vec<EvaluationRow>)> = Vec::new();
+        let mut evaluated: Vec<(u64, Vec<(EvaluationRow, RunExtras)>)> = Vec::new();
         for t in study.tasks.iter().filter(|t| t.point == p) {
             let dir = study.task_dir(out, t);
             if task::finished(study, t, &dir).is_none() {
@@ -199,20 +516,35 @@ pub fn collect(study: &Study, out: &Path) -> Result<Table> {
                 .with_context(|| format!("cannot read {}", path.display()))?;
             let rows: Vec<EvaluationRow> = serde_json::from_str(&text)
                 .with_context(|| format!("{} is not an evaluation table", path.display()))?;
-            evaluated.push((t.seed, rows));
+            // Each frozen run's folder, as it lies under this task's evaluation folder now
+            // (the study folder may have moved since it ran).
+            let extras: Vec<RunExtras> = rows
+                .iter()
+                .map(|r| {
+                    let names: Vec<_> = r.frozen.run_folder.iter().collect();
+                    let tail = names[names.len().saturating_sub(2)..]
+                        .iter()
+                        .collect::<std::path::PathBuf>();
+                    RunExtras::read(&dir.join("evaluation").join(tail))
+                })
+                .collect();
+            evaluated.push((t.seed, rows.into_iter().zip(extras).collect::<Vec<_>>()));
         }
         for location in &study.locations_of(point) {
             let mut seeds = Vec::new();
             let mut figures = Vec::new();
+            let mut more = Vec::new();
             for (seed, rows) in &evaluated {
-                if let Some(r) = rows.iter().find(|r| &r.location == location) {
+                if let Some((r, x)) = rows.iter().find(|(r, _)| &r.location == location) {
                     seeds.push(*seed);
                     figures.push(&r.frozen);
+                    more.push(*x);
                 }
             }
             let stat = |f: fn(&Figures) -> Option<f64>| {
                 Stat::of(figures.iter().map(|x| f(x).unwrap_or(f64::NAN)).collect())
             };
+            let extra = |f: fn(&RunExtras) -> f64| Stat::of(more.iter().map(f).collect());
             rows.push(Row {
                 point: point.id.clone(),
                 values: point
@@ -239,6 +571,13 @@ pub fn collect(study: &Study, out: &Path) -> Result<Table> {
                 humidity_violation_pct: stat(|f| f.humidity_violation_pct),
                 signal_changes: stat(|f| f.signal_changes),
                 discomfort_kh: stat(|f| f.discomfort_kh),
+                hvac_mj: stat(|f| f.hvac_mj),
+                offset_f: extra(|x| x.offset_f),
+                variance_f2: extra(|x| x.variance_f2),
+                outdoor_mean_f: extra(|x| x.outdoor_mean_f),
+                outdoor_max_f: extra(|x| x.outdoor_max_f),
+                outdoor_min_f: extra(|x| x.outdoor_min_f),
+                outdoor_rh_pct: extra(|x| x.outdoor_rh_pct),
                 paper: study.paper_row(point, location).cloned(),
             });
         }
@@ -248,6 +587,8 @@ pub fn collect(study: &Study, out: &Path) -> Result<Table> {
         epochs: study.epochs,
         seeds: study.seeds.clone(),
         paths: study.paths.clone(),
+        over_epochs: over_epochs(study, out),
+        operating_points: choose(&study.operating_points, &rows),
         rows,
         missing,
     })
@@ -274,7 +615,7 @@ fn has_paper_labels(table: &Table) -> bool {
 
 fn show_metric(m: usize, stat: &Stat) -> String {
     match METRICS[m].1 {
-        "signal_changes" => stat.show_count(),
+        "signal_changes" | "hvac_mj" => stat.show_count(),
         "discomfort_kh" => stat.show(1),
         _ => stat.show(2),
     }
@@ -283,7 +624,7 @@ fn show_metric(m: usize, stat: &Stat) -> String {
 fn show_paper(m: usize, v: Option<f64>) -> String {
     match (METRICS[m].1, v) {
         (_, None) => "-".into(),
-        ("signal_changes", Some(v)) => thousands(v),
+        ("signal_changes" | "hvac_mj", Some(v)) => thousands(v),
         ("discomfort_kh", Some(v)) => format!("{v:.1}"),
         (_, Some(v)) => format!("{v:.2}"),
     }
@@ -298,10 +639,13 @@ pub fn markdown(table: &Table) -> String {
         head.push("paper row".into());
     }
     head.extend(["location".into(), "seeds".into()]);
-    for (m, metric) in METRICS.iter().enumerate() {
-        head.push(metric.0.to_string());
+    let shown: Vec<usize> = (0..METRICS.len())
+        .filter(|m| METRICS[*m].4 || paper.contains(m))
+        .collect();
+    for &m in &shown {
+        head.push(METRICS[m].0.to_string());
         if paper.contains(&m) {
-            head.push(format!("{} (paper)", metric.0));
+            head.push(format!("{} (paper)", METRICS[m].0));
         }
     }
     let mut t = format!("| {} |\n", head.join(" | "));
@@ -335,13 +679,18 @@ pub fn markdown(table: &Table) -> String {
         } else {
             format!("{} of {all_seeds}", r.seeds.len())
         });
-        for (m, metric) in METRICS.iter().enumerate() {
+        for &m in &shown {
+            let metric = &METRICS[m];
             cells.push(show_metric(m, (metric.2)(r)));
             if paper.contains(&m) {
                 cells.push(show_paper(m, r.paper.as_ref().and_then(metric.3)));
             }
         }
         t.push_str(&format!("| {} |\n", cells.join(" | ")));
+    }
+    if !table.operating_points.is_empty() {
+        t.push_str("\nOperating points: the point nearest each comfort compliance ratio (CCR, 100 minus the time outside 71-74 F) where it trained.\n\n");
+        t.push_str(&operating_markdown(table));
     }
     t
 }
@@ -430,6 +779,8 @@ pub fn write(study: &Study, table: &Table, out: &Path) -> Result<String> {
     std::fs::write(out.join("study.csv"), csv(table))
         .with_context(|| format!("cannot write {}", out.join("study.csv").display()))?;
     write_json(&out.join("study.json"), table)?;
+    std::fs::write(out.join("epochs.csv"), epochs_csv(table))
+        .with_context(|| format!("cannot write {}", out.join("epochs.csv").display()))?;
     draw_figures(study, table, &out.join("figures"));
     Ok(md)
 }
@@ -486,6 +837,11 @@ fn draw_figures(study: &Study, table: &Table, dir: &Path) {
         if let Err(e) = pareto::draw(dir, "pareto", &figure) {
             eprintln!("vavswarm: no trade-off figure: {e}");
         }
+    }
+    if let Some(figure) = epochs_figure(study, table)
+        && let Err(e) = sweep::draw(dir, "epochs", &figure)
+    {
+        eprintln!("vavswarm: no figure over epochs: {e}");
     }
     let names = labels(&study.paths);
     for (k, path) in study.paths.iter().enumerate() {
@@ -562,4 +918,146 @@ fn sweep_of(study: &Study, rows: &[&Row], k: usize, names: &[String]) -> Option<
             panel("K·h per zone", |r| &r.discomfort_kh),
         ],
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stat(v: f64) -> Stat {
+        Stat::of(vec![v])
+    }
+
+    /// A row trained in Greenville with `violation` % outside 71-74 F.
+    fn row(point: &str, violation: f64, trained: bool) -> Row {
+        Row {
+            point: point.into(),
+            values: Default::default(),
+            shown: Default::default(),
+            location: "greenville".into(),
+            trained,
+            seeds: vec![1],
+            saving_pct: stat(20.0),
+            violation_pct: stat(violation),
+            violation_relaxed_pct: stat(0.1),
+            humidity_violation_pct: stat(2.0),
+            signal_changes: stat(1000.0),
+            discomfort_kh: stat(10.0),
+            hvac_mj: stat(100_000.0),
+            offset_f: stat(0.5),
+            variance_f2: stat(0.1),
+            outdoor_mean_f: stat(60.0),
+            outdoor_max_f: stat(96.0),
+            outdoor_min_f: stat(16.0),
+            outdoor_rh_pct: stat(68.0),
+            paper: None,
+        }
+    }
+
+    fn wanted(ccr_pct: f64) -> OperatingPoint {
+        OperatingPoint {
+            ccr_pct,
+            label: Some(format!("Ours @ {ccr_pct}% CCR")),
+            saving_pct: Some(37.48),
+            violation_pct: None,
+            humidity_violation_pct: None,
+            signal_changes: Some(36057.0),
+        }
+    }
+
+    #[test]
+    fn an_operating_point_is_the_trained_row_nearest_its_ccr() {
+        let rows = vec![
+            row("eta_t=1", 6.0, true),
+            row("eta_t=5", 1.6, true),
+            row("eta_t=20", 0.8, true),
+            // Not where it trained: never chosen, however near.
+            row("eta_t=50", 1.0, false),
+        ];
+        let chosen = choose(&[wanted(99.0), wanted(98.5), wanted(95.0)], &rows);
+        let picked: Vec<Option<usize>> = chosen.iter().map(|c| c.row).collect();
+        assert_eq!(picked, [Some(2), Some(1), Some(0)]);
+        assert!((chosen[0].ccr_pct - 99.2).abs() < 1e-9);
+        let table = Table {
+            name: "ccr".into(),
+            epochs: 1,
+            seeds: vec![1],
+            paths: vec![],
+            rows,
+            missing: vec![],
+            over_epochs: vec![],
+            operating_points: chosen,
+        };
+        let md = markdown(&table);
+        assert!(
+            md.contains("| Ours @ 99% CCR | eta_t=20 | 99.20 | 20.00 | 0.80 | 0.10 | 2.00 | 1,000 | 37.48 | - | - | 36,057 |"),
+            "{md}"
+        );
+        // No row evaluated yet: the operating point is listed, chosen from nothing.
+        assert_eq!(choose(&[wanted(99.0)], &[])[0].row, None);
+    }
+
+    #[test]
+    fn the_extra_figures_show_only_where_the_paper_gives_them() {
+        let mut rows = vec![row("a", 1.0, true)];
+        let t = |rows: Vec<Row>| Table {
+            name: "x".into(),
+            epochs: 1,
+            seeds: vec![1],
+            paths: vec![],
+            rows,
+            missing: vec![],
+            over_epochs: vec![],
+            operating_points: vec![],
+        };
+        let md = markdown(&t(rows.clone()));
+        assert!(!md.contains("HVAC MJ"), "{md}");
+        let csv_text = csv(&t(rows.clone()));
+        assert!(csv_text.contains(",hvac_mj,hvac_mj_half_range,"), "{csv_text}");
+        rows[0].paper = Some(PaperRow {
+            point: "a".into(),
+            location: None,
+            label: Some("SC_Greenville".into()),
+            saving_pct: None,
+            violation_pct: None,
+            violation_relaxed_pct: None,
+            humidity_violation_pct: None,
+            signal_changes: None,
+            discomfort_kh: None,
+            hvac_mj: Some(128_683.0),
+            offset_f: None,
+            variance_f2: None,
+            outdoor_mean_f: None,
+            outdoor_max_f: None,
+            outdoor_min_f: None,
+            outdoor_rh_pct: None,
+        });
+        let md = markdown(&t(rows));
+        assert!(md.contains("| HVAC MJ | HVAC MJ (paper) |"), "{md}");
+        assert!(md.contains("| 100,000 | 128,683 |"), "{md}");
+    }
+
+    #[test]
+    fn the_weather_and_offsets_come_from_the_runs_files() {
+        let tmp = tempfile::tempdir().unwrap();
+        std::fs::write(
+            tmp.path().join("steps.csv"),
+            "step,sim_hours,outdoor_c,outdoor_rh,working_hours,hvac_j\n0,0.0833,0.000,60.00,0,1.0\n1,0.1667,10.000,80.00,0,1.0\n",
+        )
+        .unwrap();
+        std::fs::write(
+            tmp.path().join("summary.json"),
+            r#"{"kpis":{"episodes":[{"comfort":{"mean_offset_f":0.25},"heat_transfer":{"variance_f2":0.5}}]}}"#,
+        )
+        .unwrap();
+        let x = RunExtras::read(tmp.path());
+        assert_eq!(
+            (x.outdoor_mean_f, x.outdoor_max_f, x.outdoor_min_f, x.outdoor_rh_pct),
+            (41.0, 50.0, 32.0, 70.0)
+        );
+        assert_eq!((x.offset_f, x.variance_f2), (0.25, 0.5));
+        // No files: not a number, never a zero.
+        let none = RunExtras::read(&tmp.path().join("nowhere"));
+        assert!(none.outdoor_mean_f.is_nan() && none.offset_f.is_nan());
+    }
 }

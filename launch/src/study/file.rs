@@ -40,6 +40,31 @@ struct StudyText {
     /// The paper's figures, one row per point (and location).
     #[serde(default)]
     paper: Vec<PaperRow>,
+    /// Operating points picked from the points by their comfort compliance.
+    #[serde(default)]
+    operating_points: Vec<OperatingPoint>,
+}
+
+/// An operating point the paper reports by its comfort compliance ratio ("Ours @ 99 % CCR"):
+/// the study's point whose CCR at the training location (100 minus the mean occupied time
+/// outside 71–74 °F over seeds) is nearest `ccr_pct`, with the paper's figures beside it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OperatingPoint {
+    /// The CCR aimed at, %.
+    pub ccr_pct: f64,
+    /// The paper's name for the row.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub label: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub saving_pct: Option<f64>,
+    /// Occupied time outside 71–74 °F, %.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub violation_pct: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub humidity_violation_pct: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub signal_changes: Option<f64>,
 }
 
 fn default_epochs() -> u32 {
@@ -119,6 +144,26 @@ pub struct PaperRow {
     /// Discomfort, K·h per zone.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub discomfort_kh: Option<f64>,
+    /// HVAC electricity of the year, MJ.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hvac_mj: Option<f64>,
+    /// The paper's T_offset, °F (ours: the mean distance of the violating steps from
+    /// 71–74 °F).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub offset_f: Option<f64>,
+    /// The paper's T_var (ours: the mean variance of the zone temperatures, °F²).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variance_f2: Option<f64>,
+    /// Outdoor dry-bulb over the run: mean, maximum, minimum, °F.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outdoor_mean_f: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outdoor_max_f: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outdoor_min_f: Option<f64>,
+    /// Mean outdoor relative humidity, %.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outdoor_rh_pct: Option<f64>,
 }
 
 /// One point of the study: the fields it sets.
@@ -158,6 +203,7 @@ pub struct Study {
     /// Where each policy is evaluated besides its training location.
     pub locations: Vec<String>,
     pub paper: Vec<PaperRow>,
+    pub operating_points: Vec<OperatingPoint>,
     /// Point-major: task `p * seeds + s` is point `p` with seed `s`.
     pub tasks: Vec<Task>,
 }
@@ -235,6 +281,7 @@ impl Study {
             epochs: raw.epochs,
             locations: Vec::new(),
             paper: raw.paper,
+            operating_points: raw.operating_points,
             tasks: Vec::new(),
         };
         study.paths = paths_of(&study.points);
@@ -244,7 +291,7 @@ impl Study {
         let mut tasks = Vec::new();
         for (p, point) in study.points.iter_mut().enumerate() {
             for &seed in &study.seeds {
-                let swarm = expand_task(&base_table, point, seed)?;
+                let swarm = expand_task(&base_table, &base, point, seed)?;
                 // Seeds change only the seed: every task of a point trains in one place.
                 point.trained_in = swarm.scenario.location.clone();
                 let swarm_text = toml::to_string_pretty(&swarm)?;
@@ -259,6 +306,7 @@ impl Study {
         }
         study.tasks = tasks;
         study.check_paper()?;
+        study.check_operating_points()?;
         Ok(study)
     }
 
@@ -320,6 +368,32 @@ impl Study {
         Ok(())
     }
 
+    fn check_operating_points(&self) -> Result<()> {
+        for (i, op) in self.operating_points.iter().enumerate() {
+            if !(op.ccr_pct > 0.0 && op.ccr_pct <= 100.0) {
+                bail!(
+                    "operating_points[{i}].ccr_pct: {} is no compliance ratio; give a percentage in (0, 100]",
+                    op.ccr_pct
+                );
+            }
+            if self.operating_points[..i]
+                .iter()
+                .any(|o| o.ccr_pct == op.ccr_pct)
+            {
+                bail!(
+                    "operating_points[{i}].ccr_pct: {} is listed twice",
+                    op.ccr_pct
+                );
+            }
+        }
+        if !self.operating_points.is_empty() && self.points.len() < 2 {
+            bail!(
+                "operating_points: the study has one point, nothing to choose from; give a grid (e.g. of controller.reward.eta_t)"
+            );
+        }
+        Ok(())
+    }
+
     /// The paper's row for `point` in `location`, if the study gives one.
     pub fn paper_row(&self, point: &Point, location: &str) -> Option<&PaperRow> {
         self.paper.iter().find(|r| {
@@ -375,8 +449,9 @@ fn check_path(path: &str) -> Result<(), String> {
     Ok(())
 }
 
-/// Every combination of the grid's values with every listed point, the first grid field
-/// varying slowest.
+/// Every combination of the grid's values with every listed point, the grid's fields in the
+/// order of their paths (a TOML table keeps none: `scenario.location` before `scenario.plan`),
+/// the first varying slowest.
 fn expand(grid: &[(String, Vec<Value>)], listed: &[Vec<(String, Value)>]) -> Result<Vec<Point>> {
     let mut combos: Vec<Vec<(String, Value)>> = vec![Vec::new()];
     for (path, values) in grid {
@@ -579,7 +654,7 @@ fn get_path<'a>(root: &'a Value, path: &str) -> Option<&'a Value> {
 
 /// The swarm file of `point` with `seed`: the base with the point's values set, checked as a
 /// swarm file, its controller's seed set.
-fn expand_task(base: &toml::Table, point: &Point, seed: u64) -> Result<SwarmFile> {
+fn expand_task(base: &toml::Table, base_file: &Path, point: &Point, seed: u64) -> Result<SwarmFile> {
     let mut doc = Value::Table(base.clone());
     for (path, value) in &point.values {
         set_path(&mut doc, path, value.clone()).map_err(|e| anyhow!("point {}: {e}", point.id))?;
@@ -601,6 +676,8 @@ fn expand_task(base: &toml::Table, point: &Point, seed: u64) -> Result<SwarmFile
             e.message()
         )
     })?;
+    // Its relative paths as the base's folder reads them: the task's copy lives elsewhere.
+    swarm.resolve_relative_to(base_file)?;
     swarm.validate().map_err(|e| {
         anyhow!(
             "point {}: the base with {} is not a valid swarm file: {e:#}",
@@ -831,6 +908,22 @@ grid = { "controller.reward.eta_e" = [1, 5] }
             "base = \"base.toml\"\n[[points]]\n\"controller.reward.eta_e\" = 2\n[[points]]\n\"controller.reward.eta_e\" = 2.0\n",
             "point 1 and point 2 are both \"eta_e=2\"",
         );
+        bad(
+            "base = \"base.toml\"\ngrid = { \"controller.reward.eta_t\" = [1, 5] }\n[[operating_points]]\nccr_pct = 101\n",
+            "operating_points[0].ccr_pct: 101 is no compliance ratio",
+        );
+        bad(
+            "base = \"base.toml\"\ngrid = { \"controller.reward.eta_t\" = [1, 5] }\n[[operating_points]]\nccr_pct = 99\n[[operating_points]]\nccr_pct = 99\n",
+            "operating_points[1].ccr_pct: 99 is listed twice",
+        );
+        bad(
+            "base = \"base.toml\"\n[[operating_points]]\nccr_pct = 99\n",
+            "operating_points: the study has one point",
+        );
+        bad(
+            "base = \"base.toml\"\ngrid = { \"controller.reward.eta_t\" = [1, 5] }\n[[operating_points]]\nccr = 99\n",
+            "unknown field `ccr`",
+        );
         // The base must train.
         let err = format!(
             "{:#}",
@@ -846,7 +939,7 @@ grid = { "controller.reward.eta_e" = [1, 5] }
     fn an_unknown_path_is_an_error_naming_it() {
         bad(
             "base = \"base.toml\"\ngrid = { \"controller.reward.eta_x\" = [1] }\n",
-            "point eta_x=1: the base with controller.reward.eta_x = 1 is not a valid swarm file: unknown field `eta_x`",
+            "point eta_x=1: the base with controller.reward.eta_x = 1 is not a valid swarm file: [controller] (kind = \"dqn\"): unknown field `eta_x`",
         );
         bad(
             "base = \"base.toml\"\ngrid = { \"scenrio.location\" = [\"miami\"] }\n",
@@ -906,5 +999,38 @@ grid = { "controller.reward.eta_e" = [1, 5] }
         assert!(err.contains("a has 2 entries, no entry 7"), "{err}");
         let err = set_path(&mut doc, "a.b", Value::Integer(1)).unwrap_err();
         assert!(err.contains("index it with a number"), "{err}");
+    }
+
+    /// Every study file shipped in `launch/studies/` parses, validates and expands against
+    /// the swarm files it names, and every paper row names one of its points.
+    #[test]
+    fn every_shipped_study_file_is_valid() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("studies");
+        let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .collect();
+        files.sort();
+        assert!(files.len() >= 5, "only {files:?} in {}", dir.display());
+        for file in &files {
+            let s = Study::load(file).unwrap_or_else(|e| panic!("{}: {e:#}", file.display()));
+            assert!(!s.tasks.is_empty(), "{}: no tasks", file.display());
+            assert_eq!(s.tasks.len(), s.points.len() * s.seeds.len());
+            for t in &s.tasks {
+                let swarm: SwarmFile = toml::from_str(&t.swarm_text)
+                    .unwrap_or_else(|e| panic!("{} task {}: {e}", file.display(), t.index));
+                swarm
+                    .validate()
+                    .unwrap_or_else(|e| panic!("{} task {}: {e:#}", file.display(), t.index));
+            }
+        }
+        let et = Study::load(&dir.join("et-tradeoff.toml")).unwrap();
+        assert_eq!(et.points.len(), 10);
+        assert_eq!(et.paper.len(), 10);
+        assert!(et.paper.iter().all(|r| r.saving_pct.is_some() && r.hvac_mj.is_some()));
+        let places = Study::load(&dir.join("generalisation.toml")).unwrap();
+        assert_eq!(places.points.len(), 7);
+        assert!(places.points.iter().all(|p| places.locations_of(p).len() == 7));
     }
 }
