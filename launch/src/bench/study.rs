@@ -9,10 +9,10 @@ use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use vavswarm_plant::scenario::MonthDay;
 
+use crate::output::{print_json, write_json};
 use crate::study::file::Study;
 use crate::study::local;
 use crate::study::task::{self, RunMode};
-use crate::output::{print_json, write_json};
 
 /// The goal of two jobs' throughput against one's.
 pub const GOAL_RATIO: f64 = 1.7;

@@ -189,7 +189,11 @@ pub fn epochs_csv(table: &Table) -> String {
         "point,epoch,seeds,mean_reward,mean_reward_half_range,saving_pct,saving_pct_half_range,violation_pct,violation_pct_half_range,violation_relaxed_pct,violation_relaxed_pct_half_range\n",
     );
     for r in &table.over_epochs {
-        let mut cells = vec![csv_field(&r.point), r.epoch.to_string(), r.seeds.to_string()];
+        let mut cells = vec![
+            csv_field(&r.point),
+            r.epoch.to_string(),
+            r.seeds.to_string(),
+        ];
         for s in [
             &r.mean_reward,
             &r.saving_pct,
@@ -246,7 +250,11 @@ fn epochs_figure(study: &Study, table: &Table) -> Option<Sweep> {
             panel("Outside 68–77 °F (%)", |r| &r.violation_relaxed_pct),
         ],
     };
-    figure.panels[0].series.iter().any(|s| s.points.len() >= 2).then_some(figure)
+    figure.panels[0]
+        .series
+        .iter()
+        .any(|s| s.points.len() >= 2)
+        .then_some(figure)
 }
 
 /// An operating point and the row chosen for it: the point whose mean CCR at its training
@@ -270,7 +278,11 @@ fn choose(points: &[OperatingPoint], rows: &[Row]) -> Vec<Chosen> {
                 .enumerate()
                 .filter(|(_, r)| r.trained && r.violation_pct.mean.is_finite())
                 .map(|(i, r)| (i, 100.0 - r.violation_pct.mean))
-                .min_by(|a, b| (a.1 - op.ccr_pct).abs().total_cmp(&(b.1 - op.ccr_pct).abs()));
+                .min_by(|a, b| {
+                    (a.1 - op.ccr_pct)
+                        .abs()
+                        .total_cmp(&(b.1 - op.ccr_pct).abs())
+                });
             Chosen {
                 wanted: op.clone(),
                 row: best.map(|b| b.0),
@@ -444,13 +456,8 @@ const METRICS: [Metric; 13] = [
         |r| &r.discomfort_kh,
         |p| p.discomfort_kh,
         true,
-    ),    (
-        "HVAC MJ",
-        "hvac_mj",
-        |r| &r.hvac_mj,
-        |p| p.hvac_mj,
-        false,
     ),
+    ("HVAC MJ", "hvac_mj", |r| &r.hvac_mj, |p| p.hvac_mj, false),
     (
         "offset F",
         "offset_f",
@@ -1013,7 +1020,10 @@ mod tests {
         let md = markdown(&t(rows.clone()));
         assert!(!md.contains("HVAC MJ"), "{md}");
         let csv_text = csv(&t(rows.clone()));
-        assert!(csv_text.contains(",hvac_mj,hvac_mj_half_range,"), "{csv_text}");
+        assert!(
+            csv_text.contains(",hvac_mj,hvac_mj_half_range,"),
+            "{csv_text}"
+        );
         rows[0].paper = Some(PaperRow {
             point: "a".into(),
             location: None,
@@ -1052,7 +1062,12 @@ mod tests {
         .unwrap();
         let x = RunExtras::read(tmp.path());
         assert_eq!(
-            (x.outdoor_mean_f, x.outdoor_max_f, x.outdoor_min_f, x.outdoor_rh_pct),
+            (
+                x.outdoor_mean_f,
+                x.outdoor_max_f,
+                x.outdoor_min_f,
+                x.outdoor_rh_pct
+            ),
             (41.0, 50.0, 32.0, 70.0)
         );
         assert_eq!((x.offset_f, x.variance_f2), (0.25, 0.5));

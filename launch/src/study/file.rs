@@ -654,7 +654,12 @@ fn get_path<'a>(root: &'a Value, path: &str) -> Option<&'a Value> {
 
 /// The swarm file of `point` with `seed`: the base with the point's values set, checked as a
 /// swarm file, its controller's seed set.
-fn expand_task(base: &toml::Table, base_file: &Path, point: &Point, seed: u64) -> Result<SwarmFile> {
+fn expand_task(
+    base: &toml::Table,
+    base_file: &Path,
+    point: &Point,
+    seed: u64,
+) -> Result<SwarmFile> {
     let mut doc = Value::Table(base.clone());
     for (path, value) in &point.values {
         set_path(&mut doc, path, value.clone()).map_err(|e| anyhow!("point {}: {e}", point.id))?;
@@ -1028,9 +1033,18 @@ grid = { "controller.reward.eta_e" = [1, 5] }
         let et = Study::load(&dir.join("et-tradeoff.toml")).unwrap();
         assert_eq!(et.points.len(), 10);
         assert_eq!(et.paper.len(), 10);
-        assert!(et.paper.iter().all(|r| r.saving_pct.is_some() && r.hvac_mj.is_some()));
+        assert!(
+            et.paper
+                .iter()
+                .all(|r| r.saving_pct.is_some() && r.hvac_mj.is_some())
+        );
         let places = Study::load(&dir.join("generalisation.toml")).unwrap();
         assert_eq!(places.points.len(), 7);
-        assert!(places.points.iter().all(|p| places.locations_of(p).len() == 7));
+        assert!(
+            places
+                .points
+                .iter()
+                .all(|p| places.locations_of(p).len() == 7)
+        );
     }
 }
