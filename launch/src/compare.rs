@@ -50,7 +50,7 @@ pub struct Spread {
 }
 
 impl Spread {
-    fn of(values: impl IntoIterator<Item = f64>) -> Spread {
+    pub(crate) fn of(values: impl IntoIterator<Item = f64>) -> Spread {
         let v: Vec<f64> = values.into_iter().filter(|x| x.is_finite()).collect();
         if v.is_empty() {
             return Spread {
@@ -70,7 +70,7 @@ impl Spread {
         }
     }
 
-    fn show(&self, digits: usize) -> String {
+    pub(crate) fn show(&self, digits: usize) -> String {
         if !self.mean.is_finite() {
             "-".into()
         } else if self.half_range > 0.0 {
@@ -86,7 +86,7 @@ impl Spread {
     }
 
     /// [`Spread::show`] of a count: whole numbers with thousands separators.
-    fn show_count(&self) -> String {
+    pub(crate) fn show_count(&self) -> String {
         use crate::output::thousands;
         if !self.mean.is_finite() {
             "-".into()

@@ -11,6 +11,7 @@ use vavswarm_report::sweep::{self, Sweep, SweepPanel, SweepPoint, SweepSeries};
 
 use super::file::{OperatingPoint, PaperRow, Study, labels, show_value};
 use super::task;
+use crate::compare::Spread;
 use crate::output::{thousands, write_json};
 
 /// A figure over seeds.
@@ -24,43 +25,29 @@ pub struct Stat {
 }
 
 impl Stat {
+    /// The mean and half range of the finite values (`compare`'s [`Spread`]), all kept.
     fn of(values: Vec<f64>) -> Stat {
-        let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
-        if finite.is_empty() {
-            return Stat {
-                mean: f64::NAN,
-                half_range: f64::NAN,
-                values,
-            };
-        }
-        let mean = finite.iter().sum::<f64>() / finite.len() as f64;
-        let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let s = Spread::of(values.iter().copied());
         Stat {
-            mean,
-            half_range: (hi - lo) / 2.0,
+            mean: s.mean,
+            half_range: s.half_range,
             values,
         }
     }
 
-    fn show(&self, digits: usize) -> String {
-        if !self.mean.is_finite() {
-            "-".into()
-        } else if self.half_range > 0.0 {
-            format!("{:.digits$} ± {:.digits$}", self.mean, self.half_range)
-        } else {
-            format!("{:.digits$}", self.mean)
+    fn as_spread(&self) -> Spread {
+        Spread {
+            mean: self.mean,
+            half_range: self.half_range,
         }
     }
 
+    fn show(&self, digits: usize) -> String {
+        self.as_spread().show(digits)
+    }
+
     fn show_count(&self) -> String {
-        if !self.mean.is_finite() {
-            "-".into()
-        } else if self.half_range > 0.0 {
-            format!("{} ± {}", thousands(self.mean), thousands(self.half_range))
-        } else {
-            thousands(self.mean)
-        }
+        self.as_spread().show_count()
     }
 
     fn spread(&self) -> Option<f64> {
