@@ -26,10 +26,10 @@ struct StudyText {
     base: PathBuf,
     /// Fields and their values; the points are every combination.
     #[serde(default)]
-    grid: toml::Table,
+    grid: Option<toml::Table>,
     /// Points as lists of field = value, each combined with every combination of the grid.
     #[serde(default)]
-    points: Vec<toml::Table>,
+    points: Option<Vec<toml::Table>>,
     #[serde(default)]
     seeds: Seeds,
     #[serde(default = "default_epochs")]
@@ -250,16 +250,32 @@ impl Study {
             .parse()
             .with_context(|| format!("base: {} is not TOML", base.display()))?;
 
-        let grid = grid_axes(&raw.grid)?;
-        let listed = if raw.points.is_empty() {
-            vec![Vec::new()]
-        } else {
-            raw.points
+        let grid = match &raw.grid {
+            Some(g) => {
+                let axes = grid_axes(g)?;
+                if axes.is_empty() {
+                    bail!(
+                        "grid: no fields; give at least one, e.g. \"controller.reward.eta_e\" = [1, 5], or leave [grid] out"
+                    );
+                }
+                axes
+            }
+            None => Vec::new(),
+        };
+        let listed = match &raw.points {
+            Some(p) if p.is_empty() => {
+                bail!("points: an empty list; give at least one point, or leave points out")
+            }
+            None => vec![Vec::new()],
+            Some(points) => points
                 .iter()
                 .enumerate()
                 .map(|(i, t)| {
                     let mut fields = Vec::new();
                     flatten(t, "", &mut fields);
+                    if fields.is_empty() {
+                        bail!("points[{i}]: sets no field; give at least one path = value");
+                    }
                     for (path, _) in &fields {
                         check_path(path).map_err(|e| anyhow!("points[{i}]: {e}"))?;
                         if grid.iter().any(|(p, _)| p == path) {
@@ -268,7 +284,7 @@ impl Study {
                     }
                     Ok(fields)
                 })
-                .collect::<Result<Vec<_>>>()?
+                .collect::<Result<Vec<_>>>()?,
         };
         let points = expand(&grid, &listed)?;
 
@@ -929,6 +945,20 @@ grid = { "controller.reward.eta_e" = [1, 5] }
             "base = \"base.toml\"\ngrid = { \"controller.reward.eta_t\" = [1, 5] }\n[[operating_points]]\nccr = 99\n",
             "unknown field `ccr`",
         );
+        bad("base = \"base.toml\"\n[grid]\n", "grid: no fields");
+        bad(
+            "base = \"base.toml\"\n[grid.controller]\n",
+            "grid: no fields",
+        );
+        bad(
+            "base = \"base.toml\"\npoints = []\n",
+            "points: an empty list",
+        );
+        bad(
+            "base = \"base.toml\"\n[[points]]\n\"controller.reward.eta_e\" = 1\n[[points]]\n",
+            "points[1]: sets no field",
+        );
+        bad("base = \"base.toml\"\ngrid = [1, 2]\n", "grid");
         // The base must train.
         let err = format!(
             "{:#}",
