@@ -33,6 +33,10 @@ impl Slurm {
             .output()
             .expect("run .ci/slurm-up");
         let stdout = String::from_utf8_lossy(&out.stdout);
+        if !out.status.success() {
+            // What it started before failing is recorded: stop it.
+            let _ = Command::new(ci("slurm-down")).status();
+        }
         assert!(
             out.status.success(),
             ".ci/slurm-up failed:\n{stdout}\n{}",
