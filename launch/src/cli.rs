@@ -9,7 +9,7 @@ use vavswarm_plant::scenario::{MonthDay, Scenario};
 
 use crate::simulate::Control;
 use crate::{
-    bench, compare, emulate, engine, heat_transfer, launcher, nodes, output, simulate, train,
+    bench, compare, emulate, engine, heat_transfer, launcher, nodes, output, simulate, study, train,
 };
 
 #[derive(Parser)]
@@ -50,6 +50,9 @@ enum Command {
     /// Every controller (schedule, PID, MPC, MADDPG, DQN) on the same scenario through the
     /// swarm, learning ones trained then evaluated frozen: the paper's comparison table.
     Compare(compare::CompareArgs),
+    /// Many trainings from one study file (a grid of swarm-file fields x seeds), each
+    /// trained then evaluated, here or as a Slurm job array; a table and figures at the end.
+    Study(study::StudyArgs),
     /// Benchmarks, measured as ratios against a baseline in the same run.
     Bench(bench::BenchArgs),
     /// Serve a swarm file's scenario, simulated in EnergyPlus and paced in real or accelerated
@@ -255,6 +258,7 @@ fn run(command: Command, verbose: u8) -> Result<()> {
         Command::Emulate(args) => emulate::run(&args),
         Command::Train(args) => train::train(args),
         Command::Compare(args) => compare::run(args),
+        Command::Study(args) => study::run(args),
         Command::Evaluate(args) => train::evaluate(args),
         Command::Launch(mut args) => {
             args.verbose = verbose;

@@ -9,7 +9,7 @@
 //!   `vavswarm-agents`.
 //! - [`launcher`]: `vavswarm launch`, which starts and supervises the nodes.
 //! - [`swarm`]: the swarm file; [`controllers`]: the controller kinds and their one factory.
-//! - [`simulate`], [`heat_transfer`], [`train`], [`compare`]: the experiment commands;
+//! - [`simulate`], [`heat_transfer`], [`train`], [`compare`], [`study`]: the experiment commands;
 //!   [`bench`]: the benchmarks.
 //! - [`security`]: TLS with mutual authentication, access control by role and user/password
 //!   authentication, for swarms that span hosts (`vavswarm certs`).
@@ -32,6 +32,7 @@ pub mod security;
 pub mod simulate;
 pub mod step;
 pub mod steps_csv;
+pub mod study;
 pub mod swarm;
 pub mod train;
 
