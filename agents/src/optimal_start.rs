@@ -8,6 +8,11 @@
 //! the comfort policy. Before occupancy it starts the zone once
 //! `hour + (distance to the band) / rate + margin >= occupancy start`.
 //!
+//! Optimal stop (off by default): it also learns how fast a zone drifts when it is off and
+//! inside the band, and in the last `max_stop_lead_h` of occupancy hands a zone to the safe
+//! band once that drift keeps it inside the band until occupancy ends (plus `stop_margin_h`);
+//! a stopped zone that leaves the band anyway is put back on.
+//!
 //! Read top to bottom: the configuration, the learned rates, then `decide`.
 
 use serde::{Deserialize, Serialize};
@@ -37,6 +42,13 @@ pub struct OptimalStartConfig {
     pub max_lead_h: f64,
     /// Weight of each new observation in a bin's mean, in (0, 1].
     pub learning_rate: f64,
+    /// Optimal stop: stop zones before the end of occupancy when their drift allows.
+    pub optimal_stop: bool,
+    /// The earliest stop, h before the end of occupancy.
+    pub max_stop_lead_h: f64,
+    /// How much longer than the rest of occupancy a stopped zone must be expected to stay in
+    /// the band, h.
+    pub stop_margin_h: f64,
 }
 
 impl Default for OptimalStartConfig {
@@ -51,6 +63,9 @@ impl Default for OptimalStartConfig {
             min_rate_f_per_h: 0.5,
             max_lead_h: 5.0,
             learning_rate: 0.2,
+            optimal_stop: false,
+            max_stop_lead_h: 1.0,
+            stop_margin_h: 0.25,
         }
     }
 }
@@ -68,7 +83,12 @@ impl OptimalStartConfig {
         if !(self.t_min_f.is_finite() && self.t_max_f.is_finite() && self.t_min_f < self.t_max_f) {
             return Err("t_min_f must be below t_max_f".into());
         }
-        for (name, v) in [("margin_h", self.margin_h), ("max_lead_h", self.max_lead_h)] {
+        for (name, v) in [
+            ("margin_h", self.margin_h),
+            ("max_lead_h", self.max_lead_h),
+            ("max_stop_lead_h", self.max_stop_lead_h),
+            ("stop_margin_h", self.stop_margin_h),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{name}: {v} must be 0 or more"));
             }
@@ -105,6 +125,8 @@ fn bin_of(outdoor_c: f64) -> usize {
 struct ZoneRates {
     warming: [Option<f64>; BINS],
     cooling: [Option<f64>; BINS],
+    /// Drift when off and inside the band, °F/h, signed (rising positive), per outdoor bin.
+    drift: [Option<f64>; BINS],
     /// The previous step's temperature (°F), outdoor bin and whether the zone was on comfort.
     last: Option<(f64, usize, bool)>,
 }
@@ -124,8 +146,10 @@ impl ZoneRates {
 pub struct OptimalStartController {
     config: OptimalStartConfig,
     zones: Vec<ZoneRates>,
-    /// Zone-steps started early (before occupancy), and rate observations taken.
+    /// Zone-steps started early (before occupancy), stopped early (before its end), and
+    /// rate observations taken.
     early_starts: u64,
+    early_stops: u64,
     observations: u64,
 }
 
@@ -137,6 +161,7 @@ impl OptimalStartController {
             config,
             zones: Vec::new(),
             early_starts: 0,
+            early_stops: 0,
             observations: 0,
         })
     }
@@ -150,6 +175,15 @@ impl OptimalStartController {
             self.config.learning_rate,
         );
         let rates = &mut self.zones[zone];
+        if let Some((t0, b0, false)) = rates.last
+            && step_h > 0.0
+            && (lo..=hi).contains(&t0)
+            && t_f.is_finite()
+        {
+            let drift = (t_f - t0) / step_h;
+            let slot = &mut rates.drift[b0];
+            *slot = Some(slot.map_or(drift, |r| (1.0 - alpha) * r + alpha * drift));
+        }
         if let Some((t0, b0, true)) = rates.last
             && step_h > 0.0
         {
@@ -190,6 +224,27 @@ impl OptimalStartController {
         (distance / rate.max(c.min_rate_f_per_h) + c.margin_h).min(c.max_lead_h)
     }
 
+    /// Whether a zone at `t_f`, inside the band, may be stopped `left_h` before occupancy
+    /// ends: its learned drift when off keeps it inside for that long plus the margin.
+    fn may_stop(&self, zone: usize, t_f: f64, bin: usize, left_h: f64) -> bool {
+        let c = &self.config;
+        if !c.optimal_stop || left_h > c.max_stop_lead_h || !(c.t_min_f..=c.t_max_f).contains(&t_f)
+        {
+            return false;
+        }
+        let Some(drift) = self.zones[zone].drift[bin] else {
+            return false;
+        };
+        let inside_h = if drift < 0.0 {
+            (t_f - c.t_min_f) / -drift
+        } else if drift > 0.0 {
+            (c.t_max_f - t_f) / drift
+        } else {
+            f64::INFINITY
+        };
+        inside_h >= left_h + c.stop_margin_h
+    }
+
     fn decide_zone(&mut self, i: usize, state: &ZoneState, inputs: &StepInputs) -> ComfortPolicy {
         let site = inputs.site;
         let time = site.time.unwrap_or_default();
@@ -205,8 +260,19 @@ impl OptimalStartController {
         let c = &self.config;
         let hour = time.hour_of_day;
         let workday = is_workday(time.day_of_week, time.holiday);
+        let in_band = (c.t_min_f..=c.t_max_f).contains(&t_f);
+        let left_h = c.occupied_to_h - hour;
         let on = if !workday || hour >= c.occupied_to_h {
             false
+        } else if hour >= c.occupied_from_h && left_h <= c.max_stop_lead_h && c.optimal_stop {
+            // The end of occupancy: a stopped zone stays off while inside the band.
+            let stop = if was_on {
+                self.may_stop(i, t_f, bin, left_h)
+            } else {
+                in_band
+            };
+            self.early_stops += u64::from(stop);
+            !stop
         } else if hour >= c.occupied_from_h || was_on {
             true
         } else if t_f.is_finite() {
@@ -253,11 +319,13 @@ impl Controller for OptimalStartController {
                 serde_json::json!({
                     "warming_f_per_h": z.warming,
                     "cooling_f_per_h": z.cooling,
+                    "drift_off_f_per_h": z.drift,
                 })
             })
             .collect();
         serde_json::json!({
             "early_start_zone_steps": self.early_starts,
+            "early_stop_zone_steps": self.early_stops,
             "rate_observations": self.observations,
             "rates_by_outdoor_bin_of_5c_from_minus_30c": learned,
         })
@@ -337,6 +405,35 @@ mod tests {
         // A fresh controller (4 F/h assumed) waits.
         let mut fresh = OptimalStartController::new(OptimalStartConfig::default()).unwrap();
         assert_eq!(policy(&mut fresh, 5.0, 5, 66.0), OFF);
+    }
+
+    #[test]
+    fn optimal_stop_stops_a_slowly_drifting_zone_early_and_restarts_one_that_leaves_the_band() {
+        let config = OptimalStartConfig {
+            optimal_stop: true,
+            ..OptimalStartConfig::default()
+        };
+        let mut c = OptimalStartController::new(config).unwrap();
+        // Wednesday evening, off from 17:00: the zone drifts down 1 F an hour inside the band.
+        let mut t = 73.5;
+        for k in 0..12 {
+            assert_eq!(policy(&mut c, 17.0 + f64::from(k) / 12.0, 4, t), OFF);
+            t -= 1.0 / 12.0;
+        }
+        // Thursday 16:00 at 73 F: 2 F at 1 F/h is two hours inside, more than the hour left
+        // plus the margin: stopped.
+        assert_eq!(policy(&mut c, 15.9, 5, 73.0), ON);
+        assert_eq!(policy(&mut c, 16.0, 5, 73.0), OFF);
+        assert_eq!(policy(&mut c, 16.0 + 1.0 / 12.0, 5, 72.9), OFF);
+        // It leaves the band anyway: on again.
+        assert_eq!(policy(&mut c, 16.5, 5, 70.8), ON);
+        // At 71.5 F the same drift leaves it half an hour inside: not stopped at 16:00.
+        let mut d = c.clone();
+        assert_eq!(policy(&mut d, 15.9, 6, 71.5), ON);
+        assert_eq!(policy(&mut d, 16.0, 6, 71.5), ON);
+        // Without optimal stop, on to 17:00.
+        let mut plain = OptimalStartController::new(OptimalStartConfig::default()).unwrap();
+        assert_eq!(policy(&mut plain, 16.5, 5, 73.0), ON);
     }
 
     #[test]
