@@ -55,7 +55,7 @@ pub use controller::{
 pub use dqn::agent::DqnStats;
 pub use dqn::checkpoint as dqn_checkpoint;
 pub use dqn::learner::{Learner as DqnLearner, LearnerConfig as DqnLearnerConfig, QHead};
-pub use dqn::{DqnConfig, DqnController};
+pub use dqn::{DemonstrationConfig, DqnConfig, DqnController};
 pub use intake::DropCounts;
 pub use kpi::{SpreadFigures, ZoneSpread};
 pub use learn::LearnError;

@@ -242,6 +242,16 @@ impl ControllerSpec {
                 c.learner
                     .validate()
                     .map_err(|e| anyhow!("{at}.learner: {e}"))?;
+                if let Some(d) = &c.demonstration {
+                    d.rule
+                        .validate()
+                        .map_err(|e| anyhow!("{at}.demonstration.rule: {e}"))?;
+                    if let Some(e) = d.epsilon
+                        && !(0.0..=1.0).contains(&e)
+                    {
+                        anyhow::bail!("{at}.demonstration.epsilon: {e} must lie in 0-1");
+                    }
+                }
             }
             ControllerSpec::None => {}
         }

@@ -18,7 +18,6 @@ pub(crate) fn action_count(zones: usize) -> Result<usize> {
 }
 
 /// The joint action of per-zone policies (true = ON): bit i = `policies[i]`.
-#[cfg(test)]
 pub(crate) fn encode(policies: &[bool]) -> Result<usize> {
     action_count(policies.len())?;
     Ok(policies

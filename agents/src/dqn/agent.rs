@@ -6,7 +6,10 @@
 //!    working-hours flag, `site.hvac_energy_j` (the energy of the step just simulated, i.e.
 //!    the one the previous action ran) and L_S = the policies switched by the previous action
 //!    against the policies of the state it was taken in;
-//! 3. picks the joint action ε-greedy from the current network at once (a forward pass);
+//! 3. picks the joint action ε-greedy from the current network at once (a forward pass), or,
+//!    for the first `demonstration.steps` training steps, takes the optimal-start rule's
+//!    (ε-greedy around it): the replay then starts with a rule's well-run year, pre-heating
+//!    included, that the network learns from like any other transitions;
 //! 4. when training, [`Controller::after_decision`] — which the controller node calls once
 //!    the step's commands are published — runs `gradient_steps_per_step` gradient steps
 //!    ([`DqnController::learn`]).
@@ -28,6 +31,7 @@ use super::replay::Transition;
 use super::{LearnError, Result, action};
 use crate::band::to_policy;
 use crate::controller::{Controller, StepInputs, ZoneDecision};
+use crate::optimal_start::{OptimalStartConfig, OptimalStartController};
 use crate::reward::{RewardConfig, RewardInputs, RewardTerms, reward_terms, step_readings};
 use crate::state::State;
 
@@ -48,6 +52,24 @@ pub struct DqnConfig {
     pub reward: RewardConfig,
     /// The learner.
     pub learner: LearnerConfig,
+    /// Learning from a rule's demonstrations first (none by default: the paper's DQN).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub demonstration: Option<DemonstrationConfig>,
+}
+
+/// The optimal-start rule acting for the DQN's first training steps.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DemonstrationConfig {
+    /// Training steps the rule acts in, counted over every epoch (105,120: the first year at
+    /// 5-minute steps); the DQN acts itself after them.
+    pub steps: u64,
+    /// The chance of a random joint action instead of the rule's (unset: the learner's ε).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub epsilon: Option<f64>,
+    /// The rule's settings.
+    #[serde(default)]
+    pub rule: OptimalStartConfig,
 }
 
 impl Default for DqnConfig {
@@ -58,6 +80,7 @@ impl Default for DqnConfig {
             gradient_steps_per_step: DEFAULT_GRADIENT_STEPS_PER_STEP,
             reward: RewardConfig::default(),
             learner: LearnerConfig::default(),
+            demonstration: None,
         }
     }
 }
@@ -89,6 +112,8 @@ pub struct DqnController {
     pending: Option<(State, usize)>,
     last_decision: Option<Vec<ZoneDecision>>,
     stats: DqnStats,
+    /// The demonstrating rule, while it still acts.
+    teacher: Option<OptimalStartController>,
 }
 
 impl DqnController {
@@ -109,12 +134,20 @@ impl DqnController {
                 config.zones
             )));
         }
+        let teacher = match &config.demonstration {
+            Some(d) if learner.demonstrated() < d.steps => Some(
+                OptimalStartController::new(d.rule.clone())
+                    .map_err(|e| LearnError::Config(format!("demonstration.rule: {e}")))?,
+            ),
+            _ => None,
+        };
         Ok(DqnController {
             config,
             learner,
             pending: None,
             last_decision: None,
             stats: DqnStats::default(),
+            teacher,
         })
     }
 
@@ -152,6 +185,16 @@ impl DqnController {
                 }
             }
         }
+    }
+
+    /// The demonstrating rule, if it acts this step: training, and fewer than
+    /// `demonstration.steps` demonstrated so far (then it is dropped for good).
+    fn demonstrating(&mut self) -> Option<&mut OptimalStartController> {
+        let steps = self.config.demonstration.as_ref().map_or(0, |d| d.steps);
+        if self.learner.demonstrated() >= steps {
+            self.teacher = None;
+        }
+        self.teacher.as_mut().filter(|_| self.config.training)
     }
 
     /// The reward of the transition from `pending` to this step's inputs.
@@ -200,7 +243,22 @@ impl DqnController {
             }
             self.stats.last_terms = Some(terms);
         }
-        let action = self.learner.act(&state.values, training)?;
+        let epsilon = self.config.demonstration.as_ref().and_then(|d| d.epsilon);
+        let demonstrated = match self.demonstrating() {
+            Some(teacher) => {
+                let rule: Vec<bool> = teacher
+                    .decide(inputs)
+                    .iter()
+                    .map(|d| matches!(d, ZoneDecision::Policy(ComfortPolicy::On)))
+                    .collect();
+                Some(action::encode(&rule)?)
+            }
+            None => None,
+        };
+        let action = match demonstrated {
+            Some(rule) => self.learner.follow(rule, epsilon),
+            None => self.learner.act(&state.values, training)?,
+        };
         self.stats.last_action = Some(action);
         let decisions = action::decode(action, self.config.zones)?
             .into_iter()
@@ -238,6 +296,7 @@ impl Controller for DqnController {
             "training": self.config.training,
             "gradient_steps": self.learner.updates(),
             "epsilon": self.learner.epsilon(),
+            "demonstrated_steps": self.learner.demonstrated(),
             "replay_len": self.learner.replay().len(),
             "stats": self.stats,
         })
@@ -375,6 +434,79 @@ mod tests {
     #[test]
     fn ours_per_zone_with_time_features_learns_to_switch_off() {
         learns_to_switch_off_when_in_band_and_nobody_at_work(QHead::PerZone, true);
+    }
+
+    /// With demonstrations, the optimal-start rule acts for the first `steps` training steps
+    /// (here: a cold Monday morning, where it starts the zones before 08:00 and keeps them on),
+    /// the counter survives a checkpoint, and the learner acts once they are used up.
+    #[test]
+    fn the_rule_acts_for_the_demonstration_steps_then_the_learner() {
+        let config = DqnConfig {
+            learner: LearnerConfig {
+                epsilon_start: 0.0,
+                epsilon_end: 0.0,
+                time_features: true,
+                q_head: QHead::PerZone,
+                seed: 3,
+                ..LearnerConfig::default()
+            },
+            demonstration: Some(DemonstrationConfig {
+                steps: 60,
+                epsilon: None,
+                rule: OptimalStartConfig::default(),
+            }),
+            ..DqnConfig::default()
+        };
+        let mut c = DqnController::new(config.clone()).unwrap();
+        c.start_episode(0);
+        // A Monday from 05:00, 5-minute steps, zones at 65 °F (under the band).
+        let site_at = |step: usize| SiteObservation {
+            outdoor_drybulb_c: 0.0,
+            working_hours: true,
+            zone_count: 6,
+            time: Some(vavswarm_proto::v1::SimTime {
+                day_of_week: 2,
+                hour_of_day: 5.0 + step as f64 / 12.0,
+                step_hours: 1.0 / 12.0,
+                ..Default::default()
+            }),
+            ..SiteObservation::default()
+        };
+        let mut rule = OptimalStartController::new(OptimalStartConfig::default()).unwrap();
+        let mut decisions = vec![ZoneDecision::Policy(ComfortPolicy::Off); 6];
+        for step in 0..40 {
+            let site = site_at(step);
+            let zones = zones_at(65.0, &decisions);
+            let inputs = StepInputs {
+                site: &site,
+                zones: &zones,
+            };
+            let expected = rule.decide(&inputs);
+            decisions = c.decide(&inputs);
+            assert_eq!(decisions, expected, "step {step}: the rule's decisions");
+        }
+        // It did start the zones before 08:00 (a lead of 6 °F at 4 °F/h plus the margin).
+        assert_eq!(ons(&decisions), 6);
+        assert_eq!(c.learner().demonstrated(), 40);
+        assert_eq!(c.learner().explore_steps(), 0);
+
+        let dir = tempfile::tempdir().unwrap();
+        c.save(dir.path()).unwrap();
+        let learner = super::super::checkpoint::load(dir.path()).unwrap();
+        assert_eq!(learner.demonstrated(), 40);
+        let mut resumed = DqnController::with_learner(config, learner).unwrap();
+        for step in 40..80 {
+            let site = site_at(step);
+            let zones = zones_at(65.0, &decisions);
+            decisions = resumed.decide(&StepInputs {
+                site: &site,
+                zones: &zones,
+            });
+        }
+        // 20 more demonstrated (to 60), then 20 of its own.
+        assert_eq!(resumed.learner().demonstrated(), 60);
+        assert_eq!(resumed.learner().explore_steps(), 20);
+        assert!(resumed.stats().transitions >= 39);
     }
 
     #[test]

@@ -15,7 +15,7 @@ use std::path::Path;
 use candle_core::Var;
 use serde::{Deserialize, Serialize};
 
-use super::learner::{Learner, LearnerConfig};
+use super::learner::{Counters, Learner, LearnerConfig};
 use crate::learn::checkpoint::{
     self as common, Meta, create_dir, load_named, rng_position, save_named, write_meta,
 };
@@ -50,6 +50,9 @@ pub struct CheckpointMeta {
     pub updates: u64,
     /// Exploring actions chosen.
     pub explore_steps: u64,
+    /// Actions a demonstrator chose (0 in checkpoints written before demonstrations).
+    #[serde(default)]
+    pub demonstrated: u64,
     /// Adam's step count.
     pub adam_step: u64,
     /// ε when saved (for the record; it follows from the counters).
@@ -97,6 +100,7 @@ pub fn save(learner: &Learner, dir: &Path) -> Result<()> {
             sizes: learner.online().sizes().to_vec(),
             updates: learner.updates(),
             explore_steps: learner.explore_steps(),
+            demonstrated: learner.demonstrated(),
             adam_step,
             epsilon: learner.epsilon(),
             explore_rng_pos: explore_pos.to_string(),
@@ -141,7 +145,12 @@ pub fn load(dir: &Path) -> Result<Learner> {
     if replay.exists() {
         learner.replay_mut().load(&replay, REPLAY_FILE)?;
     }
-    learner.restore_counters(meta.updates, meta.explore_steps, meta.adam_step);
+    learner.restore_counters(Counters {
+        updates: meta.updates,
+        explore_steps: meta.explore_steps,
+        demonstrated: meta.demonstrated,
+        adam_step: meta.adam_step,
+    });
     learner.set_rng_positions(explore_pos, replay_pos);
     Ok(learner)
 }

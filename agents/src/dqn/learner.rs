@@ -189,6 +189,14 @@ fn per_zone_output(action: usize, zone: usize) -> usize {
     2 * zone + ((action >> zone) & 1)
 }
 
+/// The counters a checkpoint restores.
+pub(crate) struct Counters {
+    pub updates: u64,
+    pub explore_steps: u64,
+    pub demonstrated: u64,
+    pub adam_step: u64,
+}
+
 /// The learner.
 pub struct Learner {
     config: LearnerConfig,
@@ -205,6 +213,8 @@ pub struct Learner {
     updates: u64,
     /// Exploring actions chosen (drives the ε decay).
     explore_steps: u64,
+    /// Actions a demonstrator chose in the learner's place ([`Learner::follow`]).
+    demonstrated: u64,
 }
 
 impl Learner {
@@ -275,6 +285,7 @@ impl Learner {
             replay,
             updates: 0,
             explore_steps: 0,
+            demonstrated: 0,
         })
     }
 
@@ -323,6 +334,11 @@ impl Learner {
     /// Exploring actions chosen so far.
     pub fn explore_steps(&self) -> u64 {
         self.explore_steps
+    }
+
+    /// Actions a demonstrator chose so far.
+    pub fn demonstrated(&self) -> u64 {
+        self.demonstrated
     }
 
     /// The current ε.
@@ -403,6 +419,18 @@ impl Learner {
             Ok(self.explore_rng.random_range(0..self.actions))
         } else {
             self.greedy(state)
+        }
+    }
+
+    /// A demonstrator's `action`, with an `epsilon` chance (unset: the current ε) of a random
+    /// one instead (its stored transitions are off-policy data like any other). It counts as
+    /// a demonstrated step, not an exploring one: ε decays over the learner's own actions.
+    pub(crate) fn follow(&mut self, action: usize, epsilon: Option<f64>) -> usize {
+        self.demonstrated += 1;
+        if self.explore_rng.random::<f64>() < epsilon.unwrap_or_else(|| self.epsilon()) {
+            self.explore_rng.random_range(0..self.actions)
+        } else {
+            action
         }
     }
 
@@ -496,11 +524,12 @@ impl Learner {
     }
 
     /// Sets the counters a checkpoint restores.
-    pub(crate) fn restore_counters(&mut self, updates: u64, explore_steps: u64, adam_step: u64) {
+    pub(crate) fn restore_counters(&mut self, counters: Counters) {
         self.replay.forget_target_values(); // the networks were just loaded
-        self.updates = updates;
-        self.explore_steps = explore_steps;
-        self.adam.step = adam_step;
+        self.updates = counters.updates;
+        self.explore_steps = counters.explore_steps;
+        self.demonstrated = counters.demonstrated;
+        self.adam.step = counters.adam_step;
     }
 
     /// Online and target network, mutable (a checkpoint loads them).

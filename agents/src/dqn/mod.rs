@@ -17,7 +17,7 @@
 //! which costs more than it saves here. Run DQN nodes with `RAYON_NUM_THREADS=1` (candle
 //! reads that variable; the code cannot set it without `unsafe`).
 
-pub use agent::{DqnConfig, DqnController};
+pub use agent::{DemonstrationConfig, DqnConfig, DqnController};
 
 pub(crate) mod action;
 pub(crate) mod agent;
