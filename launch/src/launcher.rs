@@ -808,19 +808,19 @@ fn connect_when_up(
     swarm: &SwarmFile,
     tls: Option<&crate::security::zenoh_tls::TlsFiles>,
 ) -> Result<Bus> {
-    let deadline = Instant::now() + swarm.timeouts.startup();
-    loop {
-        match Bus::connect(endpoint, run_id, swarm.bus.low_latency, tls) {
-            Ok(bus) => return Ok(bus),
-            Err(e) if Instant::now() >= deadline => {
-                return Err(e.context(format!(
-                    "this host's router did not answer on {endpoint} within {:.0} s: see logs/router.log in the run folder",
-                    swarm.timeouts.startup_s
-                )));
-            }
-            Err(_) => std::thread::sleep(Duration::from_millis(100)),
-        }
-    }
+    Bus::connect_within(
+        endpoint,
+        run_id,
+        swarm.bus.low_latency,
+        tls,
+        swarm.timeouts.startup(),
+    )
+    .with_context(|| {
+        format!(
+            "this host's router did not answer on {endpoint} within {:.0} s: see logs/router.log in the run folder",
+            swarm.timeouts.startup_s
+        )
+    })
 }
 
 fn wait_for_exit(nodes: &mut [Node], timeout: Duration) {

@@ -340,6 +340,26 @@ impl Bus {
         Bus::attach(session, run_id)
     }
 
+    /// [`Bus::connect`], tried again every 100 ms until `within` has passed: a router that is
+    /// just starting (a joining host's, the bench's host b) refuses connections for a moment.
+    pub fn connect_within(
+        endpoint: &str,
+        run_id: &str,
+        low_latency: bool,
+        tls: Option<&TlsFiles>,
+        within: std::time::Duration,
+    ) -> Result<Bus> {
+        Keys::new(run_id)?;
+        let deadline = std::time::Instant::now() + within;
+        loop {
+            match Bus::connect(endpoint, run_id, low_latency, tls) {
+                Ok(bus) => return Ok(bus),
+                Err(e) if std::time::Instant::now() >= deadline => return Err(e),
+                Err(_) => std::thread::sleep(std::time::Duration::from_millis(100)),
+            }
+        }
+    }
+
     /// Joins a mesh as peer `me`, linked to each of `peers`; returns once every one of those
     /// links is up, so that a node declared alive after it can reach, and be reached by,
     /// every node started before it.

@@ -199,7 +199,7 @@ impl Link {
     pub fn connect(&self, run_id: &str, low_latency: bool, startup: Duration) -> Result<Bus> {
         match self {
             Link::Router { endpoint, tls } => {
-                Bus::connect(endpoint, run_id, low_latency, tls.as_ref())
+                Bus::connect_within(endpoint, run_id, low_latency, tls.as_ref(), startup)
             }
             Link::Mesh { me, peers } => Bus::join_mesh(me, peers, run_id, low_latency, startup),
         }
