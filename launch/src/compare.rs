@@ -14,6 +14,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use serde::Serialize;
 use vavswarm_report::compare::{self as figure, CompareRow};
+use vavswarm_report::pareto::{self, Goal, Scatter, ScatterPoint, ScatterSeries};
 
 use crate::controllers::ControllerSpec;
 use crate::output::write_json;
@@ -415,8 +416,48 @@ fn write_outputs(out: &Path, template: &SwarmFile, rows: &[Row]) -> Result<()> {
     if let Err(e) = figure::draw(out.join("figures"), "compare", &bars) {
         eprintln!("vavswarm: no comparison figure: {e}");
     }
+    if let Err(e) = pareto::draw(out.join("figures"), "tradeoff", &tradeoff(template, rows)) {
+        eprintln!("vavswarm: no trade-off figure: {e}");
+    }
     print!("{md}");
     Ok(())
+}
+
+/// Saving against the strict and the relaxed band's violation, a point per controller (its
+/// seeds' mean, half their range as bars), with each band's Pareto front: which controllers
+/// no other beats on both.
+fn tradeoff(template: &SwarmFile, rows: &[Row]) -> Scatter {
+    let series = |name: &str, x: fn(&Row) -> Spread| ScatterSeries {
+        name: name.into(),
+        points: rows
+            .iter()
+            .map(|r| {
+                let (x, y) = (x(r), r.saving_pct);
+                ScatterPoint {
+                    label: r.controller.clone(),
+                    x: x.mean,
+                    y: if r.baseline { 0.0 } else { y.mean },
+                    x_spread: (r.seeds > 1).then_some(x.half_range),
+                    y_spread: (r.seeds > 1 && !r.baseline).then_some(y.half_range),
+                }
+            })
+            .collect(),
+    };
+    let s = &template.scenario;
+    Scatter {
+        title: format!(
+            "Saving against comfort: {}, {}, frozen controllers",
+            s.plan, s.location
+        ),
+        x_label: "Working-hour zone-steps outside the band (%)".into(),
+        y_label: "HVAC electricity saving (%)".into(),
+        x_goal: Goal::Min,
+        y_goal: Goal::Max,
+        series: vec![
+            series("outside 71–74 °F", |r| r.violation_pct),
+            series("outside 68–77 °F", |r| r.violation_relaxed_pct),
+        ],
+    }
 }
 
 #[cfg(test)]

@@ -204,6 +204,8 @@ fn every_controller_runs_through_the_swarm_and_compare_writes_the_table() {
         "compare.csv",
         "compare.json",
         "figures/compare.png",
+        "figures/tradeoff.png",
+        "figures/tradeoff.svg",
     ] {
         assert!(out.join(file).is_file(), "{file}");
     }
