@@ -151,7 +151,10 @@ fn both_done(launch: Child, join: Child, dir: &Path) -> (serde_json::Value, Stri
     let b_said = String::from_utf8_lossy(&b.stderr).into_owned();
     assert!(
         b.status.success(),
-        "host b's join failed: {b_said}\n{}",
+        // How it ended too: once it ended with nothing said (a signal from outside?).
+        "host b's join failed ({:?}, signal {:?}): {b_said}\n{}",
+        b.status,
+        std::os::unix::process::ExitStatusExt::signal(&b.status),
         vavswarm_tests::log_tails(&dir.join("b"))
     );
     (report, b_said)
