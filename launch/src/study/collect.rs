@@ -284,11 +284,6 @@ fn operating_markdown(table: &Table) -> String {
     let mut t = String::from(
         "| operating point | chosen point | CCR % | saving % | outside 71-74 F % | outside 68-77 F % | humidity % | signal changes | saving % (paper) | outside 71-74 F % (paper) | humidity % (paper) | signal changes (paper) |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
-    let paper = |v: Option<f64>, count: bool| match v {
-        None => "-".to_string(),
-        Some(v) if count => thousands(v),
-        Some(v) => format!("{v:.2}"),
-    };
     for c in &table.operating_points {
         let w = &c.wanted;
         let name = w
@@ -310,10 +305,10 @@ fn operating_markdown(table: &Table) -> String {
         };
         t.push_str(&format!(
             "| {name} | {ours} | {} | {} | {} | {} |\n",
-            paper(w.saving_pct, false),
-            paper(w.violation_pct, false),
-            paper(w.humidity_violation_pct, false),
-            paper(w.signal_changes, true)
+            show_paper("saving_pct", w.saving_pct),
+            show_paper("violation_pct", w.violation_pct),
+            show_paper("humidity_violation_pct", w.humidity_violation_pct),
+            show_paper("signal_changes", w.signal_changes)
         ));
     }
     t
@@ -512,17 +507,18 @@ pub fn collect(study: &Study, out: &Path) -> Result<Table> {
                 .with_context(|| format!("{} is not an evaluation table", path.display()))?;
             // Each frozen run's folder, as it lies under this task's evaluation folder now
             // (the study folder may have moved since it ran).
-            let extras: Vec<RunExtras> = rows
-                .iter()
+            let rows = rows
+                .into_iter()
                 .map(|r| {
                     let names: Vec<_> = r.frozen.run_folder.iter().collect();
                     let tail = names[names.len().saturating_sub(2)..]
                         .iter()
                         .collect::<std::path::PathBuf>();
-                    RunExtras::read(&dir.join("evaluation").join(tail))
+                    let extras = RunExtras::read(&dir.join("evaluation").join(tail));
+                    (r, extras)
                 })
                 .collect();
-            evaluated.push((t.seed, rows.into_iter().zip(extras).collect::<Vec<_>>()));
+            evaluated.push((t.seed, rows));
         }
         for location in &study.locations_of(point) {
             let mut seeds = Vec::new();
@@ -607,16 +603,18 @@ fn has_paper_labels(table: &Table) -> bool {
         .any(|r| r.paper.as_ref().is_some_and(|p| p.label.is_some()))
 }
 
-fn show_metric(m: usize, stat: &Stat) -> String {
-    match METRICS[m].1 {
+/// Ours of the metric `key`: counts whole, K·h to a tenth, the rest to hundredths.
+fn show_metric(key: &str, stat: &Stat) -> String {
+    match key {
         "signal_changes" | "hvac_mj" => stat.show_count(),
         "discomfort_kh" => stat.show(1),
         _ => stat.show(2),
     }
 }
 
-fn show_paper(m: usize, v: Option<f64>) -> String {
-    match (METRICS[m].1, v) {
+/// The paper's figure of the metric `key`, as [`show_metric`] shows ours.
+fn show_paper(key: &str, v: Option<f64>) -> String {
+    match (key, v) {
         (_, None) => "-".into(),
         ("signal_changes" | "hvac_mj", Some(v)) => thousands(v),
         ("discomfort_kh", Some(v)) => format!("{v:.1}"),
@@ -675,9 +673,9 @@ pub fn markdown(table: &Table) -> String {
         });
         for &m in &shown {
             let metric = &METRICS[m];
-            cells.push(show_metric(m, (metric.2)(r)));
+            cells.push(show_metric(metric.1, (metric.2)(r)));
             if paper.contains(&m) {
-                cells.push(show_paper(m, r.paper.as_ref().and_then(metric.3)));
+                cells.push(show_paper(metric.1, r.paper.as_ref().and_then(metric.3)));
             }
         }
         t.push_str(&format!("| {} |\n", cells.join(" | ")));
@@ -710,6 +708,7 @@ fn csv_number(v: f64) -> String {
 /// figure, then the paper's.
 pub fn csv(table: &Table) -> String {
     let paper = paper_metrics(table);
+    let labels = has_paper_labels(table);
     let mut head: Vec<String> = vec!["point".into()];
     head.extend(table.paths.iter().cloned());
     head.extend(["location".into(), "trained".into(), "seeds".into()]);
@@ -717,7 +716,7 @@ pub fn csv(table: &Table) -> String {
         head.push(metric.1.to_string());
         head.push(format!("{}_half_range", metric.1));
     }
-    if has_paper_labels(table) {
+    if labels {
         head.push("paper_label".into());
     }
     for &m in &paper {
@@ -742,7 +741,7 @@ pub fn csv(table: &Table) -> String {
             cells.push(csv_number(s.mean));
             cells.push(csv_number(s.half_range));
         }
-        if has_paper_labels(table) {
+        if labels {
             cells.push(csv_field(
                 r.paper
                     .as_ref()
@@ -767,14 +766,15 @@ pub fn csv(table: &Table) -> String {
 
 /// Writes the tables and figures into `out`; returns the Markdown table.
 pub fn write(study: &Study, table: &Table, out: &Path) -> Result<String> {
+    let write_text = |name: &str, text: &str| {
+        let path = out.join(name);
+        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))
+    };
     let md = markdown(table);
-    std::fs::write(out.join("study.md"), &md)
-        .with_context(|| format!("cannot write {}", out.join("study.md").display()))?;
-    std::fs::write(out.join("study.csv"), csv(table))
-        .with_context(|| format!("cannot write {}", out.join("study.csv").display()))?;
+    write_text("study.md", &md)?;
+    write_text("study.csv", &csv(table))?;
     write_json(&out.join("study.json"), table)?;
-    std::fs::write(out.join("epochs.csv"), epochs_csv(table))
-        .with_context(|| format!("cannot write {}", out.join("epochs.csv").display()))?;
+    write_text("epochs.csv", &epochs_csv(table))?;
     draw_figures(study, table, &out.join("figures"));
     Ok(md)
 }

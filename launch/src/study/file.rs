@@ -286,27 +286,15 @@ impl Study {
                 })
                 .collect::<Result<Vec<_>>>()?,
         };
-        let points = expand(&grid, &listed)?;
+        let mut points = expand(&grid, &listed)?;
+        let paths = paths_of(&points);
+        name_points(&mut points, &paths)?;
+        let locations = locations(&raw.locations)?;
 
-        let mut study = Study {
-            name,
-            file: file.to_path_buf(),
-            paths: Vec::new(),
-            points,
-            seeds: raw.seeds.0,
-            epochs: raw.epochs,
-            locations: Vec::new(),
-            paper: raw.paper,
-            operating_points: raw.operating_points,
-            tasks: Vec::new(),
-        };
-        study.paths = paths_of(&study.points);
-        name_points(&mut study.points, &study.paths)?;
-
-        study.locations = locations(&raw.locations)?;
+        let seeds = raw.seeds.0;
         let mut tasks = Vec::new();
-        for (p, point) in study.points.iter_mut().enumerate() {
-            for &seed in &study.seeds {
+        for (p, point) in points.iter_mut().enumerate() {
+            for &seed in &seeds {
                 let swarm = expand_task(&base_table, &base, point, seed)?;
                 // Seeds change only the seed: every task of a point trains in one place.
                 point.trained_in = swarm.scenario.location.clone();
@@ -320,7 +308,18 @@ impl Study {
                 });
             }
         }
-        study.tasks = tasks;
+        let study = Study {
+            name,
+            file: file.to_path_buf(),
+            paths,
+            points,
+            seeds,
+            epochs: raw.epochs,
+            locations,
+            paper: raw.paper,
+            operating_points: raw.operating_points,
+            tasks,
+        };
         study.check_paper()?;
         study.check_operating_points()?;
         Ok(study)
