@@ -224,25 +224,18 @@ impl OptimalStartController {
         (distance / rate.max(c.min_rate_f_per_h) + c.margin_h).min(c.max_lead_h)
     }
 
-    /// Whether a zone at `t_f`, inside the band, may be stopped `left_h` before occupancy
-    /// ends: its learned drift when off keeps it inside for that long plus the margin.
-    fn may_stop(&self, zone: usize, t_f: f64, bin: usize, left_h: f64) -> bool {
+    /// Hours a zone at `t_f`, inside the band, is expected to stay inside once off, by its
+    /// learned drift when off (`None` before one is learned for this outdoor bin).
+    fn hours_inside_when_off(&self, zone: usize, t_f: f64, bin: usize) -> Option<f64> {
         let c = &self.config;
-        if !c.optimal_stop || left_h > c.max_stop_lead_h || !(c.t_min_f..=c.t_max_f).contains(&t_f)
-        {
-            return false;
-        }
-        let Some(drift) = self.zones[zone].drift[bin] else {
-            return false;
-        };
-        let inside_h = if drift < 0.0 {
+        let drift = self.zones[zone].drift[bin]?;
+        Some(if drift < 0.0 {
             (t_f - c.t_min_f) / -drift
         } else if drift > 0.0 {
             (c.t_max_f - t_f) / drift
         } else {
             f64::INFINITY
-        };
-        inside_h >= left_h + c.stop_margin_h
+        })
     }
 
     fn decide_zone(&mut self, i: usize, state: &ZoneState, inputs: &StepInputs) -> ComfortPolicy {
@@ -260,17 +253,17 @@ impl OptimalStartController {
         let c = &self.config;
         let hour = time.hour_of_day;
         let workday = is_workday(time.day_of_week, time.holiday);
-        let in_band = (c.t_min_f..=c.t_max_f).contains(&t_f);
         let left_h = c.occupied_to_h - hour;
         let on = if !workday || hour >= c.occupied_to_h {
             false
         } else if hour >= c.occupied_from_h && left_h <= c.max_stop_lead_h && c.optimal_stop {
-            // The end of occupancy: a stopped zone stays off while inside the band.
-            let stop = if was_on {
-                self.may_stop(i, t_f, bin, left_h)
-            } else {
-                in_band
-            };
+            // The end of occupancy: a zone inside the band is stopped once its drift keeps it
+            // there to the end (plus the margin), and a stopped one stays off while inside.
+            let stop = (c.t_min_f..=c.t_max_f).contains(&t_f)
+                && (!was_on
+                    || self
+                        .hours_inside_when_off(i, t_f, bin)
+                        .is_some_and(|h| h >= left_h + c.stop_margin_h));
             self.early_stops += u64::from(stop);
             !stop
         } else if hour >= c.occupied_from_h || was_on {

@@ -187,14 +187,22 @@ impl DqnController {
         }
     }
 
-    /// The demonstrating rule, if it acts this step: training, and fewer than
-    /// `demonstration.steps` demonstrated so far (then it is dropped for good).
-    fn demonstrating(&mut self) -> Option<&mut OptimalStartController> {
+    /// The optimal-start rule's joint action for this step while it demonstrates: training,
+    /// and fewer than `demonstration.steps` demonstrated so far (then it is dropped for good).
+    fn rule_action(&mut self, inputs: &StepInputs) -> Result<Option<usize>> {
         let steps = self.config.demonstration.as_ref().map_or(0, |d| d.steps);
         if self.learner.demonstrated() >= steps {
             self.teacher = None;
         }
-        self.teacher.as_mut().filter(|_| self.config.training)
+        let Some(teacher) = self.teacher.as_mut().filter(|_| self.config.training) else {
+            return Ok(None);
+        };
+        let on: Vec<bool> = teacher
+            .decide(inputs)
+            .iter()
+            .map(|d| matches!(d, ZoneDecision::Policy(ComfortPolicy::On)))
+            .collect();
+        action::encode(&on).map(Some)
     }
 
     /// The reward of the transition from `pending` to this step's inputs.
@@ -243,20 +251,11 @@ impl DqnController {
             }
             self.stats.last_terms = Some(terms);
         }
-        let epsilon = self.config.demonstration.as_ref().and_then(|d| d.epsilon);
-        let demonstrated = match self.demonstrating() {
-            Some(teacher) => {
-                let rule: Vec<bool> = teacher
-                    .decide(inputs)
-                    .iter()
-                    .map(|d| matches!(d, ZoneDecision::Policy(ComfortPolicy::On)))
-                    .collect();
-                Some(action::encode(&rule)?)
+        let action = match self.rule_action(inputs)? {
+            Some(rule) => {
+                let epsilon = self.config.demonstration.as_ref().and_then(|d| d.epsilon);
+                self.learner.follow(rule, epsilon)
             }
-            None => None,
-        };
-        let action = match demonstrated {
-            Some(rule) => self.learner.follow(rule, epsilon),
             None => self.learner.act(&state.values, training)?,
         };
         self.stats.last_action = Some(action);
