@@ -34,9 +34,9 @@ use crate::security::certs::Layout;
 use crate::security::zenoh_tls::TlsFiles;
 use crate::swarm::{BusConfig, BusMode};
 
-/// How long the bench waits for its answering processes to come alive (and they for their
-/// link): the swarm's `timeouts.startup_s` doubled, for a test machine whose cores are busy
-/// with other swarms (a debug build under a load of 15-20 took longer than 30 s).
+/// How long the bench waits for its answering processes to come alive, and they for their
+/// link (host b's router may still be starting): the swarm's `timeouts.startup_s` doubled,
+/// as a margin for a machine whose cores are busy with other work.
 const STARTUP: Duration = Duration::from_secs(60);
 
 /// How long one answer may take before the benchmark gives up on a node.

@@ -26,7 +26,7 @@ use crate::swarm::SwarmFile;
 
 const IDLE_EXIT: Duration = Duration::from_secs(600);
 
-/// How often a recorder that has heard no record since it started asks for them again.
+/// How often a recorder still waiting for the first record it lacks asks for them again.
 const RESUME_AGAIN: Duration = Duration::from_millis(250);
 
 /// The KPI settings of the swarm's building.
@@ -398,12 +398,12 @@ pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> 
             bus.put(&Topic::RecordAck, &store.ack(false, false))?;
             acked = store.next;
         }
-        // No spinning here (unlike the nodes of the round): a record is on no one's critical
-        // path, and a spinning recorder took CPU from the nodes that are.
         if resume_said.is_some_and(|at| at.elapsed() >= RESUME_AGAIN) {
             bus.put(&Topic::RecordAck, &store.ack(true, false))?;
             resume_said = Some(Instant::now());
         }
+        // No spinning here (unlike the nodes of the round): a record is on no one's critical
+        // path, and a spinning recorder took CPU from the nodes that are.
         let wait = if stop.is_some() {
             Duration::from_millis(50)
         } else if resume_said.is_some() {
