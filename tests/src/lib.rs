@@ -200,6 +200,20 @@ pub fn wait_for_plant_steps(run_dir: &Path, steps: u64) {
     );
 }
 
+/// Each `(host, node)` pair's node ran on that host: its log is in `<dir>/<host>/logs` (each
+/// host's `launch` or `join` writing into its own folder under `dir`).
+pub fn assert_ran_on(dir: &Path, placed: &[(&str, &str)]) {
+    for (host, node) in placed {
+        assert!(
+            dir.join(host)
+                .join("logs")
+                .join(format!("{node}.log"))
+                .is_file(),
+            "{node} ran on host {host}"
+        );
+    }
+}
+
 /// The last lines of each node's log in `run_dir`, for a failing test to show what happened
 /// (the run folder goes with the test's temporary folder).
 pub fn log_tails(run_dir: &Path) -> String {

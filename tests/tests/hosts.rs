@@ -320,20 +320,15 @@ fn over_tls_through_a_slow_link_under_cpu_load_with_intruders_two_hosts_record_w
             assert_eq!(count("accepted_commands"), 576, "zone-{i}: {over}");
         }
     }
-    for (host, node) in [
-        ("a", "plant"),
-        ("a", "zone-0"),
-        ("b", "controller"),
-        ("b", "zone-5"),
-    ] {
-        assert!(
-            dir.path()
-                .join(host)
-                .join(format!("logs/{node}.log"))
-                .is_file(),
-            "{node} ran on host {host}"
-        );
-    }
+    vavswarm_tests::assert_ran_on(
+        dir.path(),
+        &[
+            ("a", "plant"),
+            ("a", "zone-0"),
+            ("b", "controller"),
+            ("b", "zone-5"),
+        ],
+    );
     let got = std::fs::read_to_string(dir.path().join("a/steps.csv")).unwrap();
     if let Some(diff) = vavswarm_tests::csv_difference(&got, &expected) {
         panic!("two hosts' records differ from one process's: {diff}");

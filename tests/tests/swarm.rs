@@ -930,21 +930,15 @@ fn a_swarm_across_two_hosts_records_what_one_host_does() {
         vavswarm_tests::log_tails(&dir.path().join("b"))
     );
     // Each host ran its own nodes.
-    for (host, node) in [
-        ("a", "plant"),
-        ("a", "zone-0"),
-        ("b", "controller"),
-        ("b", "zone-5"),
-    ] {
-        assert!(
-            dir.path()
-                .join(host)
-                .join("logs")
-                .join(format!("{node}.log"))
-                .is_file(),
-            "{node} ran on host {host}"
-        );
-    }
+    vavswarm_tests::assert_ran_on(
+        dir.path(),
+        &[
+            ("a", "plant"),
+            ("a", "zone-0"),
+            ("b", "controller"),
+            ("b", "zone-5"),
+        ],
+    );
     assert!(!dir.path().join("a/logs/controller.log").exists());
     let got = std::fs::read_to_string(out.join("steps.csv")).unwrap();
     if let Some(diff) = vavswarm_tests::csv_difference(&got, &expected) {
