@@ -761,10 +761,7 @@ pub fn run(zones: u32, hops: u64, rounds: u64, hosts: bool, out: &Path, json: bo
     if json {
         return print_json(&report);
     }
-    println!(
-        "{:<66} {:>9} {:>9}",
-        "messages only (no engine, no logic)", "p50 (us)", "p99 (us)"
-    );
+    let mut lines = Vec::new();
     for run in &report.runs {
         let bus = match run.link.as_str() {
             "loopback" => format!("{:?}", run.bus).to_lowercase(),
@@ -774,13 +771,19 @@ pub fn run(zones: u32, hops: u64, rounds: u64, hosts: bool, out: &Path, json: bo
             ("one hop there and back", &run.hop_there_and_back),
             ("lock-step round", &run.round),
         ] {
-            println!(
-                "{:<66} {:>9.0} {:>9.0}",
-                format!("{bus}, {} zones: {what}", run.zones),
-                waits.p50_us,
-                waits.p99_us
-            );
+            lines.push((format!("{bus}, {} zones: {what}", run.zones), waits));
         }
+    }
+    let title = "messages only (no engine, no logic)";
+    let width = lines
+        .iter()
+        .map(|(name, _)| name.chars().count())
+        .chain([title.len()])
+        .max()
+        .unwrap_or_default();
+    println!("{title:<width$} {:>9} {:>9}", "p50 (us)", "p99 (us)");
+    for (name, waits) in lines {
+        println!("{name:<width$} {:>9.0} {:>9.0}", waits.p50_us, waits.p99_us);
     }
     println!(
         "goal for the swarm's round: p50 <= {:.0} us",
