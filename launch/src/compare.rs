@@ -5,8 +5,11 @@
 //!
 //! Layout: `<out>/baseline/` (the schedule), `<out>/pid/`, and per learning controller and
 //! seed `<out>/<kind>/seed-<s>/{epoch-<n>,frozen}/`; the table as `compare.md`, `.csv`,
-//! `.json`, and `figures/compare.{png,svg}`. Runs already in the folder are reused, so an
-//! interrupted comparison resumes.
+//! `.json`, and `figures/compare.{png,svg}`. With `--locations`, each further location gets
+//! the same layout under `<out>/<location>/` (its own schedule as baseline, every controller
+//! frozen as trained in the file's location, never retrained), and `locations.md` sets the
+//! locations side by side. Runs already in the folder are reused, so an interrupted
+//! comparison resumes.
 
 use std::path::{Path, PathBuf};
 
@@ -39,6 +42,11 @@ pub struct CompareArgs {
     /// The comparison folder (default: runs/<name>-compare).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Further locations, comma-separated, where every controller runs again as trained in
+    /// the file's location (learning ones frozen, never retrained), beside each location's
+    /// own schedule.
+    #[arg(long, value_delimiter = ',')]
+    pub locations: Vec<String>,
     #[command(flatten)]
     pub run: train::RunOptions,
 }
@@ -114,6 +122,8 @@ pub struct Row {
     pub violation_relaxed_pct: Spread,
     pub humidity_violation_pct: Spread,
     pub signal_changes: Spread,
+    /// Discomfort per zone, K·h.
+    pub discomfort_kh: Spread,
     /// Wall time of one training epoch (the run itself for non-learning controllers), min.
     pub epoch_minutes: Spread,
     /// Epochs trained.
@@ -160,6 +170,7 @@ fn row(
         violation_relaxed_pct: over(&|r| r.temperature_violation_relaxed_pct),
         humidity_violation_pct: over(&|r| r.humidity_violation_pct),
         signal_changes: over(&|r| r.signal_changes as f64),
+        discomfort_kh: over(&|r| r.discomfort_kh),
         epoch_minutes: Spread::of(epoch_s.into_iter().map(|s| s / 60.0)),
         epochs,
         convergence_minutes: Spread::of(conv),
@@ -215,6 +226,20 @@ pub fn run(args: CompareArgs) -> Result<()> {
     if args.seeds == 0 || args.epochs == 0 {
         bail!("--seeds and --epochs must be at least 1");
     }
+    let mut unseen = Vec::new();
+    for location in &args.locations {
+        let known = unseen
+            .iter()
+            .any(|s: &SwarmFile| s.scenario.location == *location);
+        if *location != template.scenario.location && !known {
+            let mut s = template.clone();
+            s.scenario.location = location.clone();
+            s.scenario
+                .validate()
+                .with_context(|| format!("--locations: {location:?}"))?;
+            unseen.push(s);
+        }
+    }
     let out = train::absolute(
         &args
             .out
@@ -222,24 +247,73 @@ pub fn run(args: CompareArgs) -> Result<()> {
             .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-compare", template.name))),
     )?;
     std::fs::create_dir_all(&out)?;
+
+    // The file's own location: learning controllers train here.
+    let mut trained = Trained::default();
+    let rows = location_rows(&template, &entries, &out, &args, &mut trained)?;
+    write_outputs(&out, &template, &rows, true)?;
+    let mut tables = vec![(template.scenario.location.clone(), rows)];
+    for swarm in &unseen {
+        let location = swarm.scenario.location.clone();
+        eprintln!("vavswarm: compare: every controller in {location}, as trained");
+        let here = out.join(location.replace(['/', '\\', '.'], "_"));
+        std::fs::create_dir_all(&here)?;
+        let rows = location_rows(swarm, &entries, &here, &args, &mut trained)?;
+        write_outputs(&here, swarm, &rows, false)?;
+        tables.push((location, rows));
+    }
+    if tables.len() > 1 {
+        let md = locations_table(&template, &tables);
+        std::fs::write(out.join("locations.md"), &md)?;
+        print!("\n{md}");
+    }
+    Ok(())
+}
+
+/// The last checkpoint of each learning entry and seed, and its training's figures, from the
+/// pass over the file's own location.
+#[derive(Default)]
+struct Trained {
+    runs: Vec<(String, u64, PathBuf, Vec<RunFigures>)>,
+}
+
+impl Trained {
+    fn of(&self, name: &str, seed: u64) -> Option<(&Path, &[RunFigures])> {
+        self.runs
+            .iter()
+            .find(|(n, s, _, _)| n == name && *s == seed)
+            .map(|(_, _, checkpoint, history)| (checkpoint.as_path(), history.as_slice()))
+    }
+}
+
+/// Every entry on `scenario`'s location into `out`, beside that location's schedule. Where
+/// `trained` has no checkpoint of a learning entry yet, it trains here and keeps the
+/// checkpoint; otherwise the trained controller is evaluated frozen here.
+fn location_rows(
+    scenario: &SwarmFile,
+    entries: &[NamedController],
+    out: &Path,
+    args: &CompareArgs,
+    trained: &mut Trained,
+) -> Result<Vec<Row>> {
     let baseline_dir = out.join("baseline");
-    let baseline_mj = train::baseline(&template, &baseline_dir, &args.run)?;
+    let baseline_mj = train::baseline(scenario, &baseline_dir, &args.run)?;
     let with = |entry: &NamedController| {
-        let mut s = template.clone();
+        let mut s = scenario.clone();
         s.controller = ControllerSection {
-            restart: template.controller.restart,
+            restart: scenario.controller.restart,
             ..ControllerSection::of(entry.spec.clone())
         };
         s.compare.clear();
-        s.name = format!("{}-{}", template.name, entry.name);
+        s.name = format!("{}-{}", scenario.name, entry.name);
         s
     };
-
+    let location = &scenario.scenario.location;
     let mut rows = Vec::new();
-    for entry in &entries {
+    for entry in entries {
         let name = entry.name.as_str();
-        eprintln!("vavswarm: compare: {name}");
-        let building = ControllerSpec::Schedule(template.zones.schedule);
+        eprintln!("vavswarm: compare: {name} in {location}");
+        let building = ControllerSpec::Schedule(scenario.zones.schedule);
         if entry.spec == building {
             // The building's own schedule is the baseline run itself.
             let base = RunFigures::read(&baseline_dir, Some(baseline_mj), f64::NAN)?;
@@ -256,7 +330,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
                 train::launch(&with(entry), &dir, &args.run)?
             };
             let figures = RunFigures::read(&dir, Some(baseline_mj), seconds)?;
-            train::draw_run_figures(&template, &dir, args.run.week, name);
+            train::draw_run_figures(scenario, &dir, args.run.week, name);
             rows.push(row(entry, 0, vec![figures], vec![seconds], vec![]));
         } else {
             let (mut runs, mut epoch_s, mut conv) = (Vec::new(), Vec::new(), Vec::new());
@@ -264,17 +338,34 @@ pub fn run(args: CompareArgs) -> Result<()> {
                 let mut swarm = with(entry);
                 swarm.controller.spec.set_seed(seed);
                 let here = out.join(name).join(format!("seed-{seed}"));
-                let (history, last) =
-                    train::train_epochs(&swarm, &here, args.epochs, baseline_mj, &args.run)?;
-                epoch_s.extend(history.iter().map(|h| h.seconds));
-                conv.push(convergence_minutes(&history));
-                runs.push(train::evaluate_frozen(
-                    &swarm,
-                    &last,
-                    &here.join("frozen"),
-                    baseline_mj,
-                    &args.run,
-                )?);
+                let frozen = match trained.of(name, seed) {
+                    Some((checkpoint, history)) => {
+                        epoch_s.extend(history.iter().map(|h| h.seconds));
+                        conv.push(convergence_minutes(history));
+                        train::evaluate_frozen(&swarm, checkpoint, &here, baseline_mj, &args.run)?
+                    }
+                    None => {
+                        let (history, last) = train::train_epochs(
+                            &swarm,
+                            &here,
+                            args.epochs,
+                            baseline_mj,
+                            &args.run,
+                        )?;
+                        epoch_s.extend(history.iter().map(|h| h.seconds));
+                        conv.push(convergence_minutes(&history));
+                        let frozen = train::evaluate_frozen(
+                            &swarm,
+                            &last,
+                            &here.join("frozen"),
+                            baseline_mj,
+                            &args.run,
+                        )?;
+                        trained.runs.push((name.to_string(), seed, last, history));
+                        frozen
+                    }
+                };
+                runs.push(frozen);
             }
             let epochs = if matches!(entry.spec, ControllerSpec::Mpc(_)) {
                 1
@@ -284,7 +375,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
             rows.push(row(entry, epochs, runs, epoch_s, conv));
         }
     }
-    write_outputs(&out, &template, &rows)
+    Ok(rows)
 }
 
 /// The wall time a finished run's plant recorded (`plant.json`), NaN if it has none.
@@ -329,15 +420,17 @@ const PAPER: &[PaperRow] = &[
     ),
 ];
 
-fn write_outputs(out: &Path, template: &SwarmFile, rows: &[Row]) -> Result<()> {
+/// The table, its files and figures of one location's rows in `out`; with `paper`, the
+/// paper's rows (measured in Greenville) go beside ours.
+fn write_outputs(out: &Path, template: &SwarmFile, rows: &[Row], paper: bool) -> Result<()> {
     let s = &template.scenario;
     let mut md = format!(
         "# Controller comparison: {} ({}), {}, {}–{}, {} steps an hour\n\n\
          Saving against the building schedule of the same scenario and harness; violations are \
          shares of working-hour zone-steps outside 71–74 °F (and 68–77 °F); learning controllers \
          are evaluated frozen after training; ± is half the range over seeds.\n\n\
-         | controller | source | saving % | outside 71-74 °F % | outside 68-77 °F % | humidity % | signal changes | min/epoch | epochs | min to converge | parameters |\n\
-         |---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+         | controller | source | saving % | outside 71-74 °F % | outside 68-77 °F % | K·h per zone | humidity % | signal changes | min/epoch | epochs | min to converge | parameters |\n\
+         |---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
         s.plan,
         s.variant
             .map(|v| format!("{v:?}").to_lowercase())
@@ -348,11 +441,11 @@ fn write_outputs(out: &Path, template: &SwarmFile, rows: &[Row]) -> Result<()> {
         s.steps_per_hour
     );
     let mut csv = String::from(
-        "controller,seeds,saving_pct,saving_spread,violation_pct,violation_relaxed_pct,humidity_violation_pct,signal_changes,epoch_minutes,epochs,convergence_minutes,parameters\n",
+        "controller,seeds,saving_pct,saving_spread,violation_pct,violation_relaxed_pct,discomfort_kh,humidity_violation_pct,signal_changes,epoch_minutes,epochs,convergence_minutes,parameters\n",
     );
     for (index, r) in rows.iter().enumerate() {
         md.push_str(&format!(
-            "| {} | vavswarm ({} seed{}) | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | vavswarm ({} seed{}) | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.controller,
             r.seeds,
             if r.seeds == 1 { "" } else { "s" },
@@ -363,6 +456,7 @@ fn write_outputs(out: &Path, template: &SwarmFile, rows: &[Row]) -> Result<()> {
             },
             r.violation_pct.show(2),
             r.violation_relaxed_pct.show(2),
+            r.discomfort_kh.show(1),
             r.humidity_violation_pct.show(2),
             r.signal_changes.show_count(),
             r.epoch_minutes.show(2),
@@ -373,21 +467,22 @@ fn write_outputs(out: &Path, template: &SwarmFile, rows: &[Row]) -> Result<()> {
                 .unwrap_or_else(|| "-".into())
         ));
         // The paper's row of the kind, after the first of our rows of that kind.
-        let first_of_kind = rows.iter().position(|o| o.kind == r.kind) == Some(index);
+        let first_of_kind = paper && rows.iter().position(|o| o.kind == r.kind) == Some(index);
         if let Some(p) = PAPER.iter().find(|p| p.0 == r.kind && first_of_kind) {
             md.push_str(&format!(
-                "| {} | paper | {} | {} | - | {} | {} | {} | - | {} | {} |\n",
+                "| {} | paper | {} | {} | - | - | {} | {} | {} | - | {} | {} |\n",
                 p.0, p.1, p.2, p.3, p.4, p.5, p.6, p.7
             ));
         }
         csv.push_str(&format!(
-            "{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.0},{:.2},{},{:.2},{}\n",
+            "{},{},{:.3},{:.3},{:.3},{:.3},{:.2},{:.3},{:.0},{:.2},{},{:.2},{}\n",
             r.controller,
             r.seeds,
             r.saving_pct.mean,
             r.saving_pct.half_range,
             r.violation_pct.mean,
             r.violation_relaxed_pct.mean,
+            r.discomfort_kh.mean,
             r.humidity_violation_pct.mean,
             r.signal_changes.mean,
             r.epoch_minutes.mean,
@@ -400,6 +495,7 @@ fn write_outputs(out: &Path, template: &SwarmFile, rows: &[Row]) -> Result<()> {
         "\nThe paper's violation column is its only one; which band it used is not stated \
          (its figures match the relaxed band best). Its times are on an i9 with an RTX 3090.\n",
     );
+    md.push_str(&best_on_each_measure(rows));
     std::fs::write(out.join("compare.md"), &md)?;
     std::fs::write(out.join("compare.csv"), csv)?;
     write_json(&out.join("compare.json"), &rows)?;
@@ -421,6 +517,132 @@ fn write_outputs(out: &Path, template: &SwarmFile, rows: &[Row]) -> Result<()> {
     }
     print!("{md}");
     Ok(())
+}
+
+/// A measure a controller can be best on: its name, a row's figure, and whether more is
+/// better.
+struct Measure {
+    name: &'static str,
+    of: fn(&Row) -> f64,
+    more_is_better: bool,
+}
+
+impl Measure {
+    fn better(&self, a: &Row, b: &Row) -> bool {
+        let (a, b) = ((self.of)(a), (self.of)(b));
+        if self.more_is_better { a > b } else { a < b }
+    }
+}
+
+/// The measures of issue 18's goal: saving, both bands, discomfort.
+const MEASURES: [Measure; 4] = [
+    Measure {
+        name: "saving %",
+        of: |r| if r.baseline { 0.0 } else { r.saving_pct.mean },
+        more_is_better: true,
+    },
+    Measure {
+        name: "outside 71-74 °F %",
+        of: |r| r.violation_pct.mean,
+        more_is_better: false,
+    },
+    Measure {
+        name: "outside 68-77 °F %",
+        of: |r| r.violation_relaxed_pct.mean,
+        more_is_better: false,
+    },
+    Measure {
+        name: "K·h per zone",
+        of: |r| r.discomfort_kh.mean,
+        more_is_better: false,
+    },
+];
+
+/// The rows no other row beats on every measure of [`MEASURES`] (at least as good on each
+/// and better on one), in table order.
+fn pareto_front(rows: &[Row]) -> Vec<&Row> {
+    let dominates = |o: &Row, r: &Row| {
+        MEASURES.iter().all(|m| !m.better(r, o)) && MEASURES.iter().any(|m| m.better(o, r))
+    };
+    rows.iter()
+        .filter(|r| !rows.iter().any(|o| dominates(o, r)))
+        .collect()
+}
+
+/// For each measure the best controller, and the Pareto front over all of them.
+fn best_on_each_measure(rows: &[Row]) -> String {
+    let mut md = String::from("\nBest on each measure (means over seeds):\n\n");
+    for m in &MEASURES {
+        let best = rows
+            .iter()
+            .filter(|r| (m.of)(r).is_finite())
+            .reduce(|best, r| if m.better(r, best) { r } else { best });
+        if let Some(best) = best {
+            md.push_str(&format!(
+                "- {}: {} ({:.2})\n",
+                m.name,
+                best.controller,
+                (m.of)(best)
+            ));
+        }
+    }
+    let front: Vec<&str> = pareto_front(rows)
+        .iter()
+        .map(|r| r.controller.as_str())
+        .collect();
+    md.push_str(&format!(
+        "- on the Pareto front of those four (no other controller at least as good on each and \
+         better on one): {}\n",
+        front.join(", ")
+    ));
+    md
+}
+
+/// The controllers in every location side by side: saving and both bands' violation, and
+/// each location's Pareto front.
+fn locations_table(template: &SwarmFile, tables: &[(String, Vec<Row>)]) -> String {
+    let s = &template.scenario;
+    let mut md = format!(
+        "# Controllers across locations: {}, trained in {}, {}–{}\n\n\
+         Each location's saving is against its own schedule; learning controllers were trained \
+         in {} only and run frozen everywhere; ± is half the range over seeds.\n\n| controller |",
+        s.plan, s.location, s.run_period.begin, s.run_period.end, s.location
+    );
+    let mut rule = String::from("|---|");
+    for (i, (location, _)) in tables.iter().enumerate() {
+        let seen = if i == 0 { "trained" } else { "unseen" };
+        md.push_str(&format!(
+            " {location} ({seen}) saving % | outside 71-74 °F % | outside 68-77 °F % |"
+        ));
+        rule.push_str("---:|---:|---:|");
+    }
+    md.push_str(&format!("\n{rule}\n"));
+    for (index, first) in tables[0].1.iter().enumerate() {
+        md.push_str(&format!("| {} |", first.controller));
+        for (_, rows) in tables {
+            let r = &rows[index];
+            md.push_str(&format!(
+                " {} | {} | {} |",
+                if r.baseline {
+                    "-".into()
+                } else {
+                    r.saving_pct.show(2)
+                },
+                r.violation_pct.show(2),
+                r.violation_relaxed_pct.show(2)
+            ));
+        }
+        md.push('\n');
+    }
+    md.push_str("\nPareto front (saving, both bands, K·h) in each location:\n\n");
+    for (location, rows) in tables {
+        let front: Vec<&str> = pareto_front(rows)
+            .iter()
+            .map(|r| r.controller.as_str())
+            .collect();
+        md.push_str(&format!("- {location}: {}\n", front.join(", ")));
+    }
+    md
 }
 
 /// Saving against the strict and the relaxed band's violation, a point per controller (its
@@ -494,6 +716,51 @@ mod tests {
             seconds,
             parameters: None,
         }
+    }
+
+    fn scored(name: &str, saving: f64, strict: f64, relaxed: f64, kh: f64) -> Row {
+        let one = |x: f64| Spread::of([x]);
+        Row {
+            controller: name.into(),
+            kind: "schedule",
+            baseline: false,
+            seeds: 1,
+            saving_pct: one(saving),
+            violation_pct: one(strict),
+            violation_relaxed_pct: one(relaxed),
+            humidity_violation_pct: one(0.0),
+            signal_changes: one(0.0),
+            discomfort_kh: one(kh),
+            epoch_minutes: one(1.0),
+            epochs: 0,
+            convergence_minutes: one(f64::NAN),
+            parameters: None,
+            runs: vec![],
+        }
+    }
+
+    #[test]
+    fn the_front_keeps_whoever_no_other_beats_on_every_measure() {
+        let rows = [
+            scored("rule", 25.0, 2.5, 0.0, 10.0),
+            // Saves more, worse on comfort: on the front.
+            scored("mpc", 26.0, 16.0, 0.4, 90.0),
+            // Beaten by the rule on all four.
+            scored("dqn", 24.0, 9.0, 0.3, 40.0),
+            // Equal to the rule on three, worse on one: beaten.
+            scored("copy", 25.0, 2.5, 0.0, 11.0),
+            // The same figures as the rule: neither beats the other.
+            scored("twin", 25.0, 2.5, 0.0, 10.0),
+        ];
+        let front: Vec<&str> = pareto_front(&rows)
+            .iter()
+            .map(|r| r.controller.as_str())
+            .collect();
+        assert_eq!(front, ["rule", "mpc", "twin"]);
+        let md = best_on_each_measure(&rows);
+        assert!(md.contains("- saving %: mpc (26.00)"), "{md}");
+        assert!(md.contains("- outside 71-74 °F %: rule (2.50)"), "{md}");
+        assert!(md.contains("front of those four"), "{md}");
     }
 
     #[test]

@@ -212,6 +212,77 @@ fn every_controller_runs_through_the_swarm_and_compare_writes_the_table() {
 }
 
 #[test]
+fn compare_runs_every_controller_as_trained_in_further_locations() {
+    let dir = tempfile::tempdir().unwrap();
+    let swarm = swarm_file(
+        dir.path(),
+        "cmp-places",
+        "[[compare]]\nname = \"schedule\"\nkind = \"schedule\"\n\
+         [[compare]]\nname = \"optimal-start\"\nkind = \"optimal-start\"\n\
+         [[compare]]\nname = \"dqn\"\nkind = \"dqn\"\n\
+         [compare.learner]\nlearning_starts = 64\nbatch_size = 32\n",
+    );
+    let out = dir.path().join("cmp");
+    let compare = || {
+        vavswarm()
+            .args(["compare", "--in-process", "--seeds", "1", "--epochs", "1"])
+            .args(["--locations", "phoenix,greenville", "--out"])
+            .arg(&out)
+            .arg(&swarm)
+            .output()
+            .unwrap()
+    };
+    let printed = ok(compare());
+    // Greenville is the file's own location: trained there, not a second time.
+    assert!(!out.join("greenville").exists());
+    let phoenix = out.join("phoenix");
+    for run in ["baseline", "optimal-start", "dqn/seed-1"] {
+        let e = episode(&phoenix.join(run));
+        assert_eq!(e["steps"].as_u64(), Some(STEPS), "{run}");
+        assert_eq!(e["missed_zone_steps"].as_u64(), Some(0), "{run}");
+    }
+    // Phoenix's schedule is its own baseline: another climate, another energy.
+    let mj = |run: &Path| episode(run)["energy"]["hvac_mj"].as_f64().unwrap();
+    assert_ne!(mj(&phoenix.join("baseline")), mj(&out.join("baseline")));
+    // The DQN in Phoenix is the one trained in Greenville, frozen: no training there.
+    assert!(!phoenix.join("dqn/seed-1/epoch-1").exists());
+    let ran = std::fs::read_to_string(phoenix.join("dqn/seed-1/swarm.toml")).unwrap();
+    let trained = out.join("dqn/seed-1/epoch-1/checkpoint");
+    assert!(
+        ran.contains(&format!("{:?}", trained.display().to_string())),
+        "the Phoenix run did not start from {}:\n{ran}",
+        trained.display()
+    );
+    let frozen = json(&phoenix.join("dqn/seed-1/controller.json"));
+    assert_eq!(frozen["controller"]["training"], false);
+    assert_eq!(
+        frozen["controller"]["stats"]["transitions"].as_u64(),
+        Some(0)
+    );
+    // Each location has its table, and one table sets them side by side.
+    for file in [
+        "compare.md",
+        "phoenix/compare.md",
+        "phoenix/figures/tradeoff.png",
+    ] {
+        assert!(out.join(file).is_file(), "{file}");
+    }
+    let side = std::fs::read_to_string(out.join("locations.md")).unwrap();
+    assert!(side.contains("greenville (trained) saving %"), "{side}");
+    assert!(side.contains("phoenix (unseen) saving %"), "{side}");
+    assert!(side.contains("- phoenix: "), "{side}");
+    assert!(printed.contains("Best on each measure"), "{printed}");
+    // A second call reuses every run.
+    let again = compare();
+    assert!(
+        !String::from_utf8_lossy(&again.stderr).contains("in this process"),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    assert_eq!(ok(again), printed);
+}
+
+#[test]
 fn in_process_runs_record_exactly_what_the_swarm_records() {
     let dir = tempfile::tempdir().unwrap();
     // A seeded DQN learning from its first steps: any difference in what the controller
