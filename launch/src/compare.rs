@@ -324,7 +324,7 @@ fn location_rows(
             });
         } else if !entry.spec.learns() {
             let dir = out.join(name);
-            let seconds = if dir.join("summary.json").exists() {
+            let seconds = if train::finished(&dir) {
                 run_seconds(&dir)
             } else {
                 train::launch(&with(entry), &dir, &args.run)?

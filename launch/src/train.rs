@@ -73,6 +73,15 @@ pub struct RunOptions {
     pub in_process: bool,
 }
 
+/// Whether `dir` holds a run that went to the end of its period. A run stopped part-way (its
+/// `train` or `compare` killed, or the machine going down) still writes its summary and
+/// checkpoint with the records it has; its plant says it stopped early, and it is not reused.
+pub(crate) fn finished(dir: &Path) -> bool {
+    dir.join("summary.json").is_file()
+        && read_json(&dir.join("plant.json"))
+            .is_ok_and(|plant| plant["stopped_early"].as_bool() == Some(false))
+}
+
 /// What one launch measured (from its summary.json and controller.json).
 #[derive(Debug, Clone, Serialize)]
 pub struct RunFigures {
@@ -233,8 +242,7 @@ pub(crate) fn draw_run_figures(swarm: &SwarmFile, dir: &Path, week: Option<Month
 
 /// The schedule's run of `swarm`'s scenario in `dir`, reused when it is already there.
 pub(crate) fn baseline(swarm: &SwarmFile, dir: &Path, run: &RunOptions) -> Result<f64> {
-    let summary = dir.join("summary.json");
-    if !summary.exists() {
+    if !finished(dir) {
         eprintln!("vavswarm: baseline: the building schedule on the same scenario");
         let mut base = swarm.clone();
         base.name = format!("{}-baseline", swarm.name);
@@ -266,8 +274,7 @@ pub(crate) fn train_epochs(
     };
     for epoch in 1..=epochs {
         let dir = out.join(format!("epoch-{epoch}"));
-        let done =
-            dir.join("summary.json").exists() && dir.join("checkpoint").join(meta_file).exists();
+        let done = finished(&dir) && dir.join("checkpoint").join(meta_file).exists();
         let seconds = if done {
             eprintln!(
                 "vavswarm: {} is already done; resuming after it",
@@ -318,7 +325,7 @@ pub(crate) fn evaluate_frozen(
     baseline_mj: f64,
     run: &RunOptions,
 ) -> Result<RunFigures> {
-    let seconds = if dir.join("summary.json").exists() {
+    let seconds = if finished(dir) {
         read_json(&dir.join("epoch.json"))
             .ok()
             .and_then(|v| v["seconds"].as_f64())
@@ -456,7 +463,7 @@ struct EvaluationRow {
 fn trained_baseline(checkpoint: &Path, swarm: &SwarmFile) -> Option<PathBuf> {
     let dir = checkpoint.parent()?.parent()?.join("baseline");
     let ran = SwarmFile::load(&dir.join("swarm.toml")).ok()?;
-    (ran.scenario == swarm.scenario && dir.join("summary.json").is_file()).then_some(dir)
+    (ran.scenario == swarm.scenario && finished(&dir)).then_some(dir)
 }
 
 pub fn evaluate(args: EvaluateArgs) -> Result<()> {

@@ -361,4 +361,23 @@ fn a_killed_train_leaves_no_run_going() {
         steps.lines().count() > 100 && steps.lines().count() < 90 * 24 * 12,
         "stopped part-way, records kept"
     );
+    // The part-way run has its summary, but the train started again runs it to the end
+    // instead of taking it for the quarter's baseline.
+    assert!(baseline.join("summary.json").is_file());
+    let mut again = vavswarm()
+        .arg("train")
+        .arg(&swarm)
+        .args(["--epochs", "1", "--in-process", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // The epoch starts once the baseline is done.
+    vavswarm_tests::wait_for_steps(&out.join("epoch-1"), 1);
+    again.kill().unwrap();
+    let _ = again.wait();
+    let steps = std::fs::read_to_string(baseline.join("steps.csv")).unwrap();
+    assert_eq!(steps.lines().count(), 90 * 24 * 12 + 1, "the whole quarter");
+    assert_eq!(json(&baseline.join("plant.json"))["stopped_early"], false);
 }

@@ -128,11 +128,11 @@ pub fn finished(study: &Study, task: &Task, dir: &Path) -> Option<Finished> {
     .then_some(f)
 }
 
-/// An epoch of a training folder is done when it has its summary and its checkpoint (as
+/// An epoch of a training folder is done when it ran to the end and has its checkpoint (as
 /// `train` itself decides).
 fn epoch_done(train: &Path, epoch: u32) -> bool {
     let dir = train.join(format!("epoch-{epoch}"));
-    dir.join("summary.json").is_file() && dir.join("checkpoint").is_dir()
+    crate::train::finished(&dir) && dir.join("checkpoint").is_dir()
 }
 
 /// Writes the task's swarm file into its folder (checked by loading it as a swarm file) and
@@ -345,6 +345,7 @@ mod tests {
             .join(format!("epoch-{k}"));
         std::fs::create_dir_all(dir.join("checkpoint")).unwrap();
         std::fs::write(dir.join("summary.json"), "{}").unwrap();
+        std::fs::write(dir.join("plant.json"), r#"{"stopped_early": false}"#).unwrap();
     }
 
     #[test]
@@ -381,7 +382,15 @@ mod tests {
         let half = s.task_dir(&out, &s.tasks[2]).join("train").join("epoch-2");
         std::fs::create_dir_all(&half).unwrap();
         std::fs::write(half.join("summary.json"), "{}").unwrap();
+        std::fs::write(half.join("plant.json"), r#"{"stopped_early": false}"#).unwrap();
         assert_eq!(s.tasks[2].units_done(&s, &s.task_dir(&out, &s.tasks[2])), 1);
+        // Nor is one stopped part-way, with its summary and checkpoint.
+        std::fs::create_dir_all(half.join("checkpoint")).unwrap();
+        std::fs::write(half.join("plant.json"), r#"{"stopped_early": true}"#).unwrap();
+        assert_eq!(s.tasks[2].units_done(&s, &s.task_dir(&out, &s.tasks[2])), 1);
+        std::fs::write(half.join("plant.json"), r#"{"stopped_early": false}"#).unwrap();
+        assert_eq!(s.tasks[2].units_done(&s, &s.task_dir(&out, &s.tasks[2])), 2);
+        std::fs::remove_dir_all(&half).unwrap();
 
         // More epochs than the record's: the finished task runs again (and resumes).
         let more = study(tmp.path(), 3);
