@@ -491,10 +491,12 @@ fn write_outputs(out: &Path, template: &SwarmFile, rows: &[Row], paper: bool) ->
             r.parameters.map(|p| p.to_string()).unwrap_or_default()
         ));
     }
-    md.push_str(
-        "\nThe paper's violation column is its only one; which band it used is not stated \
-         (its figures match the relaxed band best). Its times are on an i9 with an RTX 3090.\n",
-    );
+    if paper {
+        md.push_str(
+            "\nThe paper's violation column is its only one; which band it used is not stated \
+             (its figures match the relaxed band best). Its times are on an i9 with an RTX 3090.\n",
+        );
+    }
     md.push_str(&best_on_each_measure(rows));
     std::fs::write(out.join("compare.md"), &md)?;
     std::fs::write(out.join("compare.csv"), csv)?;
