@@ -373,8 +373,12 @@ fn a_killed_train_leaves_no_run_going() {
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    // The epoch starts once the baseline is done.
-    vavswarm_tests::wait_for_steps(&out.join("epoch-1"), 1);
+    // The epoch starts once the baseline is done (a quarter in a debug build, on shared
+    // cores: give it time).
+    let deadline = Instant::now() + Duration::from_secs(600);
+    while !out.join("epoch-1").join("steps.csv").is_file() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(100));
+    }
     again.kill().unwrap();
     let _ = again.wait();
     let steps = std::fs::read_to_string(baseline.join("steps.csv")).unwrap();
