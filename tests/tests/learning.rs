@@ -330,15 +330,18 @@ fn a_killed_train_leaves_no_run_going() {
     )
     .unwrap();
     let out = dir.path().join("train");
-    let mut train = vavswarm()
-        .arg("train")
-        .arg(&swarm)
-        .args(["--epochs", "1", "--in-process", "--out"])
-        .arg(&out)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
+    let train_in_background = || {
+        vavswarm()
+            .arg("train")
+            .arg(&swarm)
+            .args(["--epochs", "1", "--in-process", "--out"])
+            .arg(&out)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    let mut train = train_in_background();
     // The schedule's run of the same quarter, the train's first child.
     let baseline = out.join("baseline");
     vavswarm_tests::wait_for_steps(&baseline, 100);
@@ -364,15 +367,7 @@ fn a_killed_train_leaves_no_run_going() {
     // The part-way run has its summary, but the train started again runs it to the end
     // instead of taking it for the quarter's baseline.
     assert!(baseline.join("summary.json").is_file());
-    let mut again = vavswarm()
-        .arg("train")
-        .arg(&swarm)
-        .args(["--epochs", "1", "--in-process", "--out"])
-        .arg(&out)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut again = train_in_background();
     // The epoch starts once the baseline is done (a quarter in a debug build, on shared
     // cores: give it time).
     let deadline = Instant::now() + Duration::from_secs(600);
