@@ -20,8 +20,10 @@ use crate::intake::{DropCounts, DropReason, check_header};
 pub const AGREE_C: f64 = 0.05;
 
 /// Steps kept open for commands still to come: a step this far behind the newest one heard is
-/// written with what it has.
-const OPEN_STEPS: u64 = 64;
+/// written with what it has. A week of 5-minute steps: the plant never waits for a shadow, so
+/// a slow one (an MPC in a debug build) falls hundreds of steps behind the commanding
+/// controller, and a shorter window dropped its late commands.
+const OPEN_STEPS: u64 = 2016;
 
 /// The set points a decision puts its zone under, as the zone agent applies them.
 fn applied_setpoints(decision: &ZoneDecision) -> Option<Setpoints> {
