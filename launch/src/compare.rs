@@ -11,6 +11,7 @@
 //! locations side by side. Runs already in the folder are reused, so an interrupted
 //! comparison resumes.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
@@ -256,7 +257,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
     for swarm in &unseen {
         let location = swarm.scenario.location.clone();
         eprintln!("vavswarm: compare: every controller in {location}, as trained");
-        let here = out.join(location.replace(['/', '\\', '.'], "_"));
+        let here = out.join(train::location_folder(&location));
         std::fs::create_dir_all(&here)?;
         let rows = location_rows(swarm, &entries, &here, &args, &mut trained)?;
         write_outputs(&here, swarm, &rows, false)?;
@@ -271,20 +272,8 @@ pub fn run(args: CompareArgs) -> Result<()> {
 }
 
 /// The last checkpoint of each learning entry and seed, and its training's figures, from the
-/// pass over the file's own location.
-#[derive(Default)]
-struct Trained {
-    runs: Vec<(String, u64, PathBuf, Vec<RunFigures>)>,
-}
-
-impl Trained {
-    fn of(&self, name: &str, seed: u64) -> Option<(&Path, &[RunFigures])> {
-        self.runs
-            .iter()
-            .find(|(n, s, _, _)| n == name && *s == seed)
-            .map(|(_, _, checkpoint, history)| (checkpoint.as_path(), history.as_slice()))
-    }
-}
+/// pass over the file's own location: by entry name and seed.
+type Trained = BTreeMap<(String, u64), (PathBuf, Vec<RunFigures>)>;
 
 /// Every entry on `scenario`'s location into `out`, beside that location's schedule. Where
 /// `trained` has no checkpoint of a learning entry yet, it trains here and keeps the
@@ -338,33 +327,26 @@ fn location_rows(
                 let mut swarm = with(entry);
                 swarm.controller.spec.set_seed(seed);
                 let here = out.join(name).join(format!("seed-{seed}"));
-                let frozen = match trained.of(name, seed) {
-                    Some((checkpoint, history)) => {
-                        epoch_s.extend(history.iter().map(|h| h.seconds));
-                        conv.push(convergence_minutes(history));
-                        train::evaluate_frozen(&swarm, checkpoint, &here, baseline_mj, &args.run)?
-                    }
-                    None => {
-                        let (history, last) = train::train_epochs(
-                            &swarm,
-                            &here,
-                            args.epochs,
-                            baseline_mj,
-                            &args.run,
-                        )?;
-                        epoch_s.extend(history.iter().map(|h| h.seconds));
-                        conv.push(convergence_minutes(&history));
-                        let frozen = train::evaluate_frozen(
-                            &swarm,
-                            &last,
-                            &here.join("frozen"),
-                            baseline_mj,
-                            &args.run,
-                        )?;
-                        trained.runs.push((name.to_string(), seed, last, history));
-                        frozen
-                    }
+                // Trained once, where the file's own location runs; frozen everywhere.
+                let key = (name.to_string(), seed);
+                let frozen_dir = if trained.contains_key(&key) {
+                    here.clone()
+                } else {
+                    let (history, last) =
+                        train::train_epochs(&swarm, &here, args.epochs, baseline_mj, &args.run)?;
+                    trained.insert(key.clone(), (last, history));
+                    here.join("frozen")
                 };
+                let (checkpoint, history) = &trained[&key];
+                epoch_s.extend(history.iter().map(|h| h.seconds));
+                conv.push(convergence_minutes(history));
+                let frozen = train::evaluate_frozen(
+                    &swarm,
+                    checkpoint,
+                    &frozen_dir,
+                    baseline_mj,
+                    &args.run,
+                )?;
                 runs.push(frozen);
             }
             let epochs = if matches!(entry.spec, ControllerSpec::Mpc(_)) {
@@ -521,18 +503,20 @@ fn write_outputs(out: &Path, template: &SwarmFile, rows: &[Row], paper: bool) ->
     Ok(())
 }
 
-/// A measure a controller can be best on: its name, a row's figure, and whether more is
-/// better.
+/// A measure a controller can be best on: its name, a row's figure, and which way is better.
 struct Measure {
     name: &'static str,
     of: fn(&Row) -> f64,
-    more_is_better: bool,
+    goal: Goal,
 }
 
 impl Measure {
     fn better(&self, a: &Row, b: &Row) -> bool {
         let (a, b) = ((self.of)(a), (self.of)(b));
-        if self.more_is_better { a > b } else { a < b }
+        match self.goal {
+            Goal::Max => a > b,
+            Goal::Min => a < b,
+        }
     }
 }
 
@@ -541,34 +525,40 @@ const MEASURES: [Measure; 4] = [
     Measure {
         name: "saving %",
         of: |r| if r.baseline { 0.0 } else { r.saving_pct.mean },
-        more_is_better: true,
+        goal: Goal::Max,
     },
     Measure {
         name: "outside 71-74 °F %",
         of: |r| r.violation_pct.mean,
-        more_is_better: false,
+        goal: Goal::Min,
     },
     Measure {
         name: "outside 68-77 °F %",
         of: |r| r.violation_relaxed_pct.mean,
-        more_is_better: false,
+        goal: Goal::Min,
     },
     Measure {
         name: "K·h per zone",
         of: |r| r.discomfort_kh.mean,
-        more_is_better: false,
+        goal: Goal::Min,
     },
 ];
 
-/// The rows no other row beats on every measure of [`MEASURES`] (at least as good on each
-/// and better on one), in table order.
-fn pareto_front(rows: &[Row]) -> Vec<&Row> {
-    let dominates = |o: &Row, r: &Row| {
-        MEASURES.iter().all(|m| !m.better(r, o)) && MEASURES.iter().any(|m| m.better(o, r))
-    };
-    rows.iter()
-        .filter(|r| !rows.iter().any(|o| dominates(o, r)))
-        .collect()
+/// The controllers no other beats on every measure of [`MEASURES`] (at least as good on each
+/// and better on one), in table order, joined by commas.
+fn pareto_front(rows: &[Row]) -> String {
+    let figures: Vec<Vec<f64>> = rows
+        .iter()
+        .map(|r| MEASURES.iter().map(|m| (m.of)(r)).collect())
+        .collect();
+    let goals = MEASURES.map(|m| m.goal);
+    let on = pareto::front(&figures, &goals);
+    let names: Vec<&str> = rows
+        .iter()
+        .zip(on)
+        .filter_map(|(r, on)| on.then_some(r.controller.as_str()))
+        .collect();
+    names.join(", ")
 }
 
 /// For each measure the best controller, and the Pareto front over all of them.
@@ -588,14 +578,10 @@ fn best_on_each_measure(rows: &[Row]) -> String {
             ));
         }
     }
-    let front: Vec<&str> = pareto_front(rows)
-        .iter()
-        .map(|r| r.controller.as_str())
-        .collect();
     md.push_str(&format!(
         "- on the Pareto front of those four (no other controller at least as good on each and \
          better on one): {}\n",
-        front.join(", ")
+        pareto_front(rows)
     ));
     md
 }
@@ -638,11 +624,7 @@ fn locations_table(template: &SwarmFile, tables: &[(String, Vec<Row>)]) -> Strin
     }
     md.push_str("\nPareto front (saving, both bands, K·h) in each location:\n\n");
     for (location, rows) in tables {
-        let front: Vec<&str> = pareto_front(rows)
-            .iter()
-            .map(|r| r.controller.as_str())
-            .collect();
-        md.push_str(&format!("- {location}: {}\n", front.join(", ")));
+        md.push_str(&format!("- {location}: {}\n", pareto_front(rows)));
     }
     md
 }
@@ -754,11 +736,7 @@ mod tests {
             // The same figures as the rule: neither beats the other.
             scored("twin", 25.0, 2.5, 0.0, 10.0),
         ];
-        let front: Vec<&str> = pareto_front(&rows)
-            .iter()
-            .map(|r| r.controller.as_str())
-            .collect();
-        assert_eq!(front, ["rule", "mpc", "twin"]);
+        assert_eq!(pareto_front(&rows), "rule, mpc, twin");
         let md = best_on_each_measure(&rows);
         assert!(md.contains("- saving %: mpc (26.00)"), "{md}");
         assert!(md.contains("- outside 71-74 °F %: rule (2.50)"), "{md}");

@@ -376,6 +376,11 @@ fn learning_swarm(file: &Path) -> Result<SwarmFile> {
     Ok(swarm)
 }
 
+/// The folder name of a location's runs: its short name, or an EPW path made one name.
+pub(crate) fn location_folder(location: &str) -> String {
+    location.replace(['/', '\\', '.'], "_")
+}
+
 pub(crate) fn absolute(path: &Path) -> Result<PathBuf> {
     std::path::absolute(path).with_context(|| format!("bad path {}", path.display()))
 }
@@ -503,7 +508,7 @@ pub fn evaluate(args: EvaluateArgs) -> Result<()> {
         let mut swarm = template.clone();
         swarm.scenario.location = location.clone();
         swarm.scenario.validate()?;
-        let here = out.join(location.replace(['/', '\\', '.'], "_"));
+        let here = out.join(location_folder(location));
         let base_dir =
             trained_baseline(&checkpoint_dir, &swarm).unwrap_or_else(|| here.join("baseline"));
         let baseline_mj = baseline(&swarm, &base_dir, &args.run)?;

@@ -59,22 +59,27 @@ const LEGEND_W: u32 = 300;
 /// `true` for each point no other point beats: as good on both axes and better on one.
 /// Points with a non-finite coordinate are never on the front.
 pub fn pareto_front(points: &[(f64, f64)], x_goal: Goal, y_goal: Goal) -> Vec<bool> {
+    let points: Vec<[f64; 2]> = points.iter().map(|&(x, y)| [x, y]).collect();
+    front(&points, &[x_goal, y_goal])
+}
+
+/// [`pareto_front`] over any number of measures: `true` for each point no other point beats
+/// (as good on every measure, by its goal, and better on one). Points with a non-finite
+/// figure are never on the front.
+pub fn front<P: AsRef<[f64]>>(points: &[P], goals: &[Goal]) -> Vec<bool> {
     let better = |goal: Goal, a: f64, b: f64| match goal {
         Goal::Min => a < b,
         Goal::Max => a > b,
     };
-    let finite = |p: &(f64, f64)| p.0.is_finite() && p.1.is_finite();
+    let finite = |p: &P| p.as_ref().iter().all(|v| v.is_finite());
+    let beats = |q: &P, p: &P| {
+        let pairs = || goals.iter().zip(q.as_ref().iter().zip(p.as_ref()));
+        pairs().all(|(&g, (&q, &p))| !better(g, p, q))
+            && pairs().any(|(&g, (&q, &p))| better(g, q, p))
+    };
     points
         .iter()
-        .map(|p| {
-            finite(p)
-                && !points.iter().any(|q| {
-                    finite(q)
-                        && !better(x_goal, p.0, q.0)
-                        && !better(y_goal, p.1, q.1)
-                        && (better(x_goal, q.0, p.0) || better(y_goal, q.1, p.1))
-                })
-        })
+        .map(|p| finite(p) && !points.iter().any(|q| finite(q) && beats(q, p)))
         .collect()
 }
 

@@ -200,6 +200,15 @@ pub fn wait_for_plant_steps(run_dir: &Path, steps: u64) {
     );
 }
 
+/// A sample of where the tests' two-host split (`[placement] controller = "b"`, zones 3-5 on
+/// b) puts the nodes, for [`assert_ran_on`].
+pub const SPLIT_SAMPLE: [(&str, &str); 4] = [
+    ("a", "plant"),
+    ("a", "zone-0"),
+    ("b", "controller"),
+    ("b", "zone-5"),
+];
+
 /// Each `(host, node)` pair's node ran on that host: its log is in `<dir>/<host>/logs` (each
 /// host's `launch` or `join` writing into its own folder under `dir`).
 pub fn assert_ran_on(dir: &Path, placed: &[(&str, &str)]) {

@@ -320,15 +320,7 @@ fn over_tls_through_a_slow_link_under_cpu_load_with_intruders_two_hosts_record_w
             assert_eq!(count("accepted_commands"), 576, "zone-{i}: {over}");
         }
     }
-    vavswarm_tests::assert_ran_on(
-        dir.path(),
-        &[
-            ("a", "plant"),
-            ("a", "zone-0"),
-            ("b", "controller"),
-            ("b", "zone-5"),
-        ],
-    );
+    vavswarm_tests::assert_ran_on(dir.path(), &vavswarm_tests::SPLIT_SAMPLE);
     let got = std::fs::read_to_string(dir.path().join("a/steps.csv")).unwrap();
     if let Some(diff) = vavswarm_tests::csv_difference(&got, &expected) {
         panic!("two hosts' records differ from one process's: {diff}");

@@ -930,15 +930,7 @@ fn a_swarm_across_two_hosts_records_what_one_host_does() {
         vavswarm_tests::log_tails(&dir.path().join("b"))
     );
     // Each host ran its own nodes.
-    vavswarm_tests::assert_ran_on(
-        dir.path(),
-        &[
-            ("a", "plant"),
-            ("a", "zone-0"),
-            ("b", "controller"),
-            ("b", "zone-5"),
-        ],
-    );
+    vavswarm_tests::assert_ran_on(dir.path(), &vavswarm_tests::SPLIT_SAMPLE);
     assert!(!dir.path().join("a/logs/controller.log").exists());
     let got = std::fs::read_to_string(out.join("steps.csv")).unwrap();
     if let Some(diff) = vavswarm_tests::csv_difference(&got, &expected) {
