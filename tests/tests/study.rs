@@ -124,7 +124,7 @@ fn a_study_through_slurm_gives_the_records_of_a_local_run() {
         dir.join("study.toml"),
         "name = \"two-points\"\n\
          base = \"base.toml\"\n\
-         seeds = [3]\n\
+         seeds = [3, 4]\n\
          epochs = 1\n\
          [grid]\n\
          \"controller.reward.eta_e\" = [1, 10]\n",
@@ -142,6 +142,9 @@ fn a_study_through_slurm_gives_the_records_of_a_local_run() {
             "--wait",
             "--jobs",
             "2",
+            // Only seed 3, the first of the file's two: a first look the full study reuses.
+            "--seeds",
+            "1",
         ],
     );
     let slurm_out = dir.join("slurm");
@@ -149,7 +152,7 @@ fn a_study_through_slurm_gives_the_records_of_a_local_run() {
         std::fs::read_to_string(slurm_out.join("slurm").join("two-points.sbatch")).unwrap();
     assert!(script.contains("#SBATCH --array=0-1%2\n"), "{script}");
     assert!(
-        script.contains("--task \"$SLURM_ARRAY_TASK_ID\""),
+        script.contains("--task \"$SLURM_ARRAY_TASK_ID\" --seeds 1\n"),
         "{script}"
     );
     let logs = slurm_logs(&slurm_out);
@@ -161,7 +164,16 @@ fn a_study_through_slurm_gives_the_records_of_a_local_run() {
 
     vavswarm(
         dir,
-        &["study", "study.toml", "--out", "local", "--jobs", "2"],
+        &[
+            "study",
+            "study.toml",
+            "--out",
+            "local",
+            "--jobs",
+            "2",
+            "--seeds",
+            "1",
+        ],
     );
     let local_out = dir.join("local");
 
@@ -215,9 +227,30 @@ fn a_study_through_slurm_gives_the_records_of_a_local_run() {
     }
 
     // Run again: every task is done, nothing runs; --collect rebuilds the same table.
-    let again = vavswarm(dir, &["study", "study.toml", "--out", "local"]);
+    let again = vavswarm(
+        dir,
+        &["study", "study.toml", "--out", "local", "--seeds", "1"],
+    );
     let stderr = String::from_utf8_lossy(&again.stderr);
     assert!(stderr.contains("2 done, 0 to run"), "{stderr}");
-    let collected = vavswarm(dir, &["study", "study.toml", "--out", "slurm", "--collect"]);
+    let collected = vavswarm(
+        dir,
+        &[
+            "study",
+            "study.toml",
+            "--out",
+            "slurm",
+            "--collect",
+            "--seeds",
+            "1",
+        ],
+    );
     assert_eq!(String::from_utf8_lossy(&collected.stdout), md);
+    // The whole study (both seeds) keeps seed 3's tasks and has only seed 4's to run.
+    let whole = vavswarm(dir, &["study", "study.toml", "--out", "local", "--dry-run"]);
+    let stderr = String::from_utf8_lossy(&whole.stderr);
+    assert!(
+        stderr.contains("4 tasks of 1 epoch, 2 done, 2 to run"),
+        "{stderr}"
+    );
 }

@@ -206,6 +206,8 @@ pub struct Study {
     pub operating_points: Vec<OperatingPoint>,
     /// Point-major: task `p * seeds + s` is point `p` with seed `s`.
     pub tasks: Vec<Task>,
+    /// `Some(n)` when only the file's first `n` seeds run (`--seeds n`).
+    pub first_seeds: Option<usize>,
 }
 
 /// Longest point id: it is a folder name.
@@ -319,10 +321,32 @@ impl Study {
             paper: raw.paper,
             operating_points: raw.operating_points,
             tasks,
+            first_seeds: None,
         };
         study.check_paper()?;
         study.check_operating_points()?;
         Ok(study)
+    }
+
+    /// Keeps only the first `n` of the file's seeds (`vavswarm study --seeds N`): a first
+    /// look with fewer seeds, whose task folders the full study later reuses. The tasks are
+    /// numbered again, point-major, so `--task i` with the same `--seeds` is the same task.
+    pub fn first_seeds(&mut self, n: usize) -> Result<()> {
+        if n == 0 || n > self.seeds.len() {
+            bail!(
+                "--seeds {n}: the study file runs {}; give between 1 and {}",
+                crate::study::count(self.seeds.len(), "seed"),
+                self.seeds.len()
+            );
+        }
+        self.seeds.truncate(n);
+        self.first_seeds = Some(n);
+        let kept = &self.seeds;
+        self.tasks.retain(|t| kept.contains(&t.seed));
+        for (index, task) in self.tasks.iter_mut().enumerate() {
+            task.index = index;
+        }
+        Ok(())
     }
 
     /// The task folder: `<out>/<point id>/seed-<seed>`.
@@ -877,6 +901,44 @@ grid = { "controller.reward.eta_e" = [1, 5] }
             "base = \"base.toml\"\nseeds = \"all\"\n",
             "a count of seeds",
         );
+    }
+
+    #[test]
+    fn first_seeds_keeps_the_first_and_numbers_the_tasks_again() {
+        let text = r#"
+base = "base.toml"
+seeds = [7, 2, 9]
+grid = { "controller.reward.eta_e" = [1, 5] }
+"#;
+        let full = ok(text);
+        let mut first = ok(text);
+        first.first_seeds(2).unwrap();
+        assert_eq!(first.seeds, [7, 2]);
+        assert_eq!(first.first_seeds, Some(2));
+        let runs: Vec<(usize, usize, u64)> = first
+            .tasks
+            .iter()
+            .map(|t| (t.index, t.point, t.seed))
+            .collect();
+        assert_eq!(runs, [(0, 0, 7), (1, 0, 2), (2, 1, 7), (3, 1, 2)]);
+        // Each kept task is the full study's task of that point and seed, in the same folder.
+        for t in &first.tasks {
+            let same = full
+                .tasks
+                .iter()
+                .find(|f| f.point == t.point && f.seed == t.seed)
+                .unwrap();
+            assert_eq!(t.swarm_text, same.swarm_text);
+            let out = Path::new("/s");
+            assert_eq!(first.task_dir(out, t), full.task_dir(out, same));
+        }
+        for n in [0, 4] {
+            let err = ok(text).first_seeds(n).unwrap_err().to_string();
+            assert!(
+                err.contains(&format!("--seeds {n}")) && err.contains("3 seeds"),
+                "{err}"
+            );
+        }
     }
 
     #[test]

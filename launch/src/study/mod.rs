@@ -26,6 +26,10 @@ pub struct StudyArgs {
     /// The study file: a base swarm file, a grid of fields or a list of points, seeds,
     /// epochs and the locations to evaluate on (docs/studies.md).
     pub file: PathBuf,
+    /// Run only the first N of the study file's seeds: a first look, whose tasks the full
+    /// study reuses later. Give the same value with --task, --collect and --slurm.
+    #[arg(long, value_name = "N")]
+    pub seeds: Option<usize>,
     /// The study folder, one subfolder per point and seed (default: runs/<name>-study).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -88,7 +92,10 @@ fn out_dir(study: &Study, out: Option<&Path>) -> Result<PathBuf> {
 }
 
 pub fn run(args: StudyArgs) -> Result<()> {
-    let study = Study::load(&args.file)?;
+    let mut study = Study::load(&args.file)?;
+    if let Some(n) = args.seeds {
+        study.first_seeds(n)?;
+    }
     let out = out_dir(&study, args.out.as_deref())?;
     let mode = RunMode { swarm: args.swarm };
     if args.jobs == Some(0) {

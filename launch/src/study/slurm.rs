@@ -139,6 +139,10 @@ pub fn script(
         shell_word(&study.file)?,
         shell_word(out)?
     );
+    // The same tasks as here: `--seeds N` renumbers them.
+    if let Some(n) = study.first_seeds {
+        line.push_str(&format!(" --seeds {n}"));
+    }
     if mode.swarm {
         line.push_str(" --swarm");
     }
