@@ -71,6 +71,11 @@ pub struct RunOptions {
     /// nodes' logic and run folders, several times faster, without the swarm's processes.
     #[arg(long)]
     pub in_process: bool,
+    /// A folder of schedule runs shared by many trainings and evaluations (a study gives each
+    /// task `<study>/baselines`): each scenario's schedule year runs there once, one run at a
+    /// time under a lock, and each run's `baseline` folder is a link to it.
+    #[arg(long, value_name = "DIR")]
+    pub baselines: Option<PathBuf>,
 }
 
 /// Whether `dir` holds a run that went to the end of its period. A run stopped part-way (its
@@ -240,20 +245,79 @@ pub(crate) fn draw_run_figures(swarm: &SwarmFile, dir: &Path, week: Option<Month
     }
 }
 
-/// The schedule's run of `swarm`'s scenario in `dir`, reused when it is already there.
+/// The schedule's run of `swarm`'s scenario in `dir`, reused when it is already there; with
+/// `--baselines`, `dir` is a link to the shared run of the same scenario.
 pub(crate) fn baseline(swarm: &SwarmFile, dir: &Path, run: &RunOptions) -> Result<f64> {
     if !finished(dir) {
-        eprintln!("vavswarm: baseline: the building schedule on the same scenario");
         let mut base = swarm.clone();
         base.name = format!("{}-baseline", swarm.name);
         base.run_id = None;
         // The building's own schedule, as the zones know it.
         base.controller = ControllerSection::of(ControllerSpec::Schedule(swarm.zones.schedule));
-        launch(&base, dir, run)?;
+        match &run.baselines {
+            Some(shared) => shared_baseline(base, dir, shared, run)?,
+            None => {
+                eprintln!("vavswarm: baseline: the building schedule on the same scenario");
+                launch(&base, dir, run)?;
+            }
+        }
     }
     RunFigures::read(dir, None, 0.0)
         .map(|f| f.hvac_mj)
         .with_context(|| format!("the baseline run in {} has no energy figure", dir.display()))
+}
+
+/// Runs the schedule `base` in the shared folder `shared` unless a run of the same swarm file
+/// (its name aside) finished there, then links `dir` to it. Runs of one scenario take turns
+/// on a lock file beside it, so tasks started together run it once.
+fn shared_baseline(mut base: SwarmFile, dir: &Path, shared: &Path, run: &RunOptions) -> Result<()> {
+    use std::hash::Hasher;
+    base.name = "baseline".to_owned();
+    let mut hash = fnv::FnvHasher::default();
+    hash.write(toml::to_string(&base)?.as_bytes());
+    hash.write_u8(u8::from(run.in_process));
+    let key = format!(
+        "{}-{:016x}",
+        location_folder(&base.scenario.location),
+        hash.finish()
+    );
+    let ran_in = shared.join(&key);
+    std::fs::create_dir_all(shared)
+        .with_context(|| format!("cannot create {}", shared.display()))?;
+    let lock_path = shared.join(format!("{key}.lock"));
+    let lock = std::fs::File::create(&lock_path)
+        .with_context(|| format!("cannot create {}", lock_path.display()))?;
+    // Blocks while another task runs this schedule; the lock goes with the process.
+    lock.lock()
+        .with_context(|| format!("cannot lock {}", lock_path.display()))?;
+    if finished(&ran_in) {
+        eprintln!(
+            "vavswarm: baseline: the schedule's run of the same scenario in {}",
+            ran_in.display()
+        );
+    } else {
+        eprintln!(
+            "vavswarm: baseline: the building schedule on the same scenario, shared in {}",
+            ran_in.display()
+        );
+        launch(&base, &ran_in, run)?;
+    }
+    drop(lock);
+    // An unfinished run of this task's own, or a link to another, makes way for the link.
+    if let Ok(meta) = std::fs::symlink_metadata(dir) {
+        if meta.is_dir() {
+            std::fs::remove_dir_all(dir)
+        } else {
+            std::fs::remove_file(dir)
+        }
+        .with_context(|| format!("cannot replace {}", dir.display()))?;
+    }
+    if let Some(parent) = dir.parent() {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("cannot create {}", parent.display()))?;
+    }
+    std::os::unix::fs::symlink(&ran_in, dir)
+        .with_context(|| format!("cannot link {} to {}", dir.display(), ran_in.display()))
 }
 
 /// Trains `template`'s controller for `epochs` epochs into `out/epoch-<n>` (resuming after the

@@ -5,7 +5,8 @@
 //! A task folder holds `swarm.toml` (the point's swarm file with its seed), `train/` (the
 //! training folder, which `train` resumes after its last finished epoch), `evaluation/`,
 //! the children's output in `train.log` and `evaluate.log`, and `point.json`, written last:
-//! a task with it (for the same epochs and locations) is done.
+//! a task with it (for the same epochs and locations) is done. Its schedule runs are links
+//! into the study's `baselines/`, where each scenario's schedule year runs once.
 
 use std::fs::OpenOptions;
 use std::io::Write;
@@ -70,6 +71,8 @@ pub enum Outcome {
 
 pub const SWARM_FILE: &str = "swarm.toml";
 pub const FINISHED_FILE: &str = "point.json";
+/// The study folder's shared schedule runs (`train --baselines`).
+pub const BASELINES: &str = "baselines";
 
 impl Task {
     /// Where the task stands in `dir`.
@@ -170,6 +173,8 @@ pub fn run(study: &Study, task: &Task, out: &Path, mode: RunMode) -> Result<Outc
     let point = &study.points[task.point].id;
     let what = format!("point {point}, seed {}", task.seed);
     let in_process = (!mode.swarm).then_some("--in-process");
+    // Every task of the study shares each scenario's schedule year: one run, not one a task.
+    let baselines = out.join(BASELINES);
 
     let train_dir = dir.join("train");
     let train_seconds = child(
@@ -182,6 +187,8 @@ pub fn run(study: &Study, task: &Task, out: &Path, mode: RunMode) -> Result<Outc
             study.epochs.to_string().as_ref(),
             "--out".as_ref(),
             train_dir.as_os_str(),
+            "--baselines".as_ref(),
+            baselines.as_os_str(),
         ]
         .into_iter()
         .chain(in_process.map(std::ffi::OsStr::new)),
@@ -231,6 +238,8 @@ pub fn run(study: &Study, task: &Task, out: &Path, mode: RunMode) -> Result<Outc
             listed.as_ref(),
             "--out".as_ref(),
             evaluation.as_os_str(),
+            "--baselines".as_ref(),
+            baselines.as_os_str(),
         ]
         .into_iter()
         .chain(in_process.map(std::ffi::OsStr::new)),
