@@ -123,7 +123,16 @@ impl Figure for Plot<'_> {
             .flat_map(|p| &p.series)
             .flat_map(|s| &s.points)
             .map(|p| p.x);
-        let x_range = padded(finite_bounds(xs), 0.05, 1e-6, 0.0..1.0);
+        let x_range = padded(finite_bounds(xs.clone()), 0.05, 1e-6, 0.0..1.0);
+        // Whole-number parameters (epochs, seeds, η = 1, 2, 5) get no ticks between them.
+        let whole = xs.filter(|x| x.is_finite()).all(|x| x.fract() == 0.0);
+        let x_tick = |x: &f64| {
+            if whole && (x - x.round()).abs() > 1e-9 {
+                String::new()
+            } else {
+                tick(x)
+            }
+        };
         let n = f.panels.len();
         let mut rest = plots;
         for (k, panel) in f.panels.iter().enumerate() {
@@ -148,7 +157,7 @@ impl Figure for Plot<'_> {
             mesh.light_line_style(GRID)
                 .bold_line_style(GRID_BOLD)
                 .max_light_lines(1)
-                .x_label_formatter(&tick)
+                .x_label_formatter(&x_tick)
                 .y_label_formatter(&tick)
                 .y_desc(panel.y_label.as_str())
                 .label_style(text(16.0))
