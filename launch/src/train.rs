@@ -281,6 +281,8 @@ fn shared_baseline(mut base: SwarmFile, dir: &Path, shared: &Path, run: &RunOpti
         location_folder(&base.scenario.location),
         hash.finish()
     );
+    // Absolute: the link must resolve from the run's own folder.
+    let shared = &absolute(shared)?;
     let ran_in = shared.join(&key);
     std::fs::create_dir_all(shared)
         .with_context(|| format!("cannot create {}", shared.display()))?;

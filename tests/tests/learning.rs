@@ -40,6 +40,60 @@ fn episode(run: &Path) -> serde_json::Value {
 }
 
 #[test]
+fn trainings_given_one_baselines_folder_share_one_schedule_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let tmp = dir.path();
+    let swarm = swarm_file(tmp, "dqn-shared", "[controller]\nkind = \"dqn\"\n");
+    // Two trainings of the same scenario, the shared folder given relative to where they run.
+    let train = |out: &str| {
+        let output = vavswarm()
+            .current_dir(tmp)
+            .args([
+                "train",
+                "--epochs",
+                "1",
+                "--in-process",
+                "--baselines",
+                "shared",
+            ])
+            .args(["--out", out])
+            .arg(&swarm)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+        ok(output);
+        stderr
+    };
+    let first = train("a");
+    assert!(first.contains("shared in"), "{first}");
+    let second = train("b");
+    assert!(
+        second.contains("the schedule's run of the same scenario in"),
+        "the second training ran the schedule again:\n{second}"
+    );
+    let runs: Vec<PathBuf> = std::fs::read_dir(tmp.join("shared"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.is_dir())
+        .collect();
+    assert_eq!(runs.len(), 1, "{runs:?}");
+    let shared = std::fs::canonicalize(&runs[0]).unwrap();
+    for out in ["a", "b"] {
+        let link = tmp.join(out).join("baseline");
+        assert!(
+            std::fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        // It resolves from the training folder, and the saving is against that run.
+        assert_eq!(std::fs::canonicalize(&link).unwrap(), shared);
+        assert_eq!(episode(&link)["steps"].as_u64(), Some(STEPS));
+    }
+}
+
+#[test]
 fn the_dqn_trains_epoch_after_epoch_resumes_and_is_evaluated_frozen() {
     let dir = tempfile::tempdir().unwrap();
     // A small learning start so two days teach it something; the rest is the paper's.
