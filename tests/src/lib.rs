@@ -153,7 +153,13 @@ pub fn pids_with(parts: &[&str]) -> Vec<u32> {
 /// Waits until the run in `run_dir` has recorded `steps` steps (its steps.csv has more
 /// lines than that).
 pub fn wait_for_steps(run_dir: &Path, steps: u64) {
-    let deadline = Instant::now() + Duration::from_secs(120);
+    wait_for_steps_within(run_dir, steps, Duration::from_secs(120));
+}
+
+/// [`wait_for_steps`] with a deadline of its own, for a run that starts only after a long
+/// one (a training's epoch after its baseline quarter).
+pub fn wait_for_steps_within(run_dir: &Path, steps: u64, within: Duration) {
+    let deadline = Instant::now() + within;
     while Instant::now() < deadline {
         if std::fs::read_to_string(run_dir.join("steps.csv"))
             .map(|t| t.lines().count() as u64)
@@ -198,6 +204,24 @@ pub fn wait_for_plant_steps(run_dir: &Path, steps: u64) {
         run_dir.display(),
         log_tails(run_dir)
     );
+}
+
+/// The one run in the shared schedule-run folder `shared` (`--baselines`), asserting that each
+/// of `links` is a symlink to exactly it.
+pub fn links_to_one_run(shared: &Path, links: &[PathBuf]) -> PathBuf {
+    let runs: Vec<PathBuf> = std::fs::read_dir(shared)
+        .unwrap_or_else(|e| panic!("{}: {e}", shared.display()))
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.is_dir())
+        .collect();
+    assert_eq!(runs.len(), 1, "{runs:?}");
+    for link in links {
+        let meta = std::fs::symlink_metadata(link).unwrap();
+        assert!(meta.file_type().is_symlink(), "{}", link.display());
+        assert_eq!(std::fs::read_link(link).unwrap(), runs[0]);
+    }
+    runs[0].clone()
 }
 
 /// A sample of where the tests' two-host split (`[placement] controller = "b"`, zones 3-5 on

@@ -71,25 +71,16 @@ fn trainings_given_one_baselines_folder_share_one_schedule_run() {
         second.contains("the schedule's run of the same scenario in"),
         "the second training ran the schedule again:\n{second}"
     );
-    let runs: Vec<PathBuf> = std::fs::read_dir(tmp.join("shared"))
-        .unwrap()
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.is_dir())
-        .collect();
-    assert_eq!(runs.len(), 1, "{runs:?}");
-    let shared = std::fs::canonicalize(&runs[0]).unwrap();
-    for out in ["a", "b"] {
-        let link = tmp.join(out).join("baseline");
-        assert!(
-            std::fs::symlink_metadata(&link)
-                .unwrap()
-                .file_type()
-                .is_symlink()
-        );
+    let links = [
+        tmp.join("a").join("baseline"),
+        tmp.join("b").join("baseline"),
+    ];
+    let shared = vavswarm_tests::links_to_one_run(&tmp.join("shared"), &links);
+    let shared = std::fs::canonicalize(shared).unwrap();
+    for link in &links {
         // It resolves from the training folder, and the saving is against that run.
-        assert_eq!(std::fs::canonicalize(&link).unwrap(), shared);
-        assert_eq!(episode(&link)["steps"].as_u64(), Some(STEPS));
+        assert_eq!(std::fs::canonicalize(link).unwrap(), shared);
+        assert_eq!(episode(link)["steps"].as_u64(), Some(STEPS));
     }
 }
 
@@ -424,10 +415,7 @@ fn a_killed_train_leaves_no_run_going() {
     let mut again = train_in_background();
     // The epoch starts once the baseline is done (a quarter in a debug build, on shared
     // cores: give it time).
-    let deadline = Instant::now() + Duration::from_secs(600);
-    while !out.join("epoch-1").join("steps.csv").is_file() && Instant::now() < deadline {
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    vavswarm_tests::wait_for_steps_within(&out.join("epoch-1"), 0, Duration::from_secs(600));
     again.kill().unwrap();
     let _ = again.wait();
     let steps = std::fs::read_to_string(baseline.join("steps.csv")).unwrap();

@@ -218,24 +218,17 @@ fn a_study_through_slurm_gives_the_records_of_a_local_run() {
     }
     // One schedule year for the whole study: each task's baseline is a link to the shared run.
     for out in [&slurm_out, &local_out] {
-        let shared: Vec<PathBuf> = std::fs::read_dir(out.join("baselines"))
-            .unwrap()
-            .flatten()
-            .map(|e| e.path())
-            .filter(|p| p.is_dir())
+        let links: Vec<PathBuf> = ["eta_e=1", "eta_e=10"]
+            .iter()
+            .map(|point| {
+                out.join(point)
+                    .join("seed-3")
+                    .join("train")
+                    .join("baseline")
+            })
             .collect();
-        assert_eq!(shared.len(), 1, "{shared:?}");
-        assert!(shared[0].join("summary.json").is_file());
-        for point in ["eta_e=1", "eta_e=10"] {
-            let link = out
-                .join(point)
-                .join("seed-3")
-                .join("train")
-                .join("baseline");
-            let meta = std::fs::symlink_metadata(&link).unwrap();
-            assert!(meta.file_type().is_symlink(), "{}", link.display());
-            assert_eq!(std::fs::read_link(&link).unwrap(), shared[0]);
-        }
+        let shared = vavswarm_tests::links_to_one_run(&out.join("baselines"), &links);
+        assert!(shared.join("summary.json").is_file());
     }
     let figures = local_out.join("figures");
     for figure in [

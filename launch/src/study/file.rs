@@ -331,7 +331,7 @@ impl Study {
     /// Keeps only the first `n` of the file's seeds (`vavswarm study --seeds N`): a first
     /// look with fewer seeds, whose task folders the full study later reuses. The tasks are
     /// numbered again, point-major, so `--task i` with the same `--seeds` is the same task.
-    pub fn first_seeds(&mut self, n: usize) -> Result<()> {
+    pub fn keep_first_seeds(&mut self, n: usize) -> Result<()> {
         if n == 0 || n > self.seeds.len() {
             bail!(
                 "--seeds {n}: the study file runs {}; give between 1 and {}",
@@ -912,7 +912,7 @@ grid = { "controller.reward.eta_e" = [1, 5] }
 "#;
         let full = ok(text);
         let mut first = ok(text);
-        first.first_seeds(2).unwrap();
+        first.keep_first_seeds(2).unwrap();
         assert_eq!(first.seeds, [7, 2]);
         assert_eq!(first.first_seeds, Some(2));
         let runs: Vec<(usize, usize, u64)> = first
@@ -933,7 +933,7 @@ grid = { "controller.reward.eta_e" = [1, 5] }
             assert_eq!(first.task_dir(out, t), full.task_dir(out, same));
         }
         for n in [0, 4] {
-            let err = ok(text).first_seeds(n).unwrap_err().to_string();
+            let err = ok(text).keep_first_seeds(n).unwrap_err().to_string();
             assert!(
                 err.contains(&format!("--seeds {n}")) && err.contains("3 seeds"),
                 "{err}"

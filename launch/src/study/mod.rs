@@ -94,7 +94,7 @@ fn out_dir(study: &Study, out: Option<&Path>) -> Result<PathBuf> {
 pub fn run(args: StudyArgs) -> Result<()> {
     let mut study = Study::load(&args.file)?;
     if let Some(n) = args.seeds {
-        study.first_seeds(n)?;
+        study.keep_first_seeds(n)?;
     }
     let out = out_dir(&study, args.out.as_deref())?;
     let mode = RunMode { swarm: args.swarm };
