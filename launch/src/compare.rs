@@ -48,6 +48,9 @@ pub struct CompareArgs {
     /// own schedule.
     #[arg(long, value_delimiter = ',')]
     pub locations: Vec<String>,
+    /// Which training epochs' checkpoints keep the replay buffer.
+    #[arg(long, value_enum, default_value_t = train::KeepReplay::All)]
+    pub keep_replay: train::KeepReplay,
     #[command(flatten)]
     pub run: train::RunOptions,
 }
@@ -332,8 +335,14 @@ fn location_rows(
                 let frozen_dir = if trained.contains_key(&key) {
                     here.clone()
                 } else {
-                    let (history, last) =
-                        train::train_epochs(&swarm, &here, args.epochs, baseline_mj, &args.run)?;
+                    let (history, last) = train::train_epochs(
+                        &swarm,
+                        &here,
+                        args.epochs,
+                        baseline_mj,
+                        args.keep_replay,
+                        &args.run,
+                    )?;
                     trained.insert(key.clone(), (last, history));
                     here.join("frozen")
                 };

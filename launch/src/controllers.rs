@@ -152,6 +152,14 @@ impl ControllerSpec {
         }
     }
 
+    /// The file of its checkpoint that holds the replay buffer, for a learner that saves one.
+    pub fn replay_file(&self) -> Option<&'static str> {
+        match self {
+            ControllerSpec::Dqn(_) => Some(dqn_checkpoint::REPLAY_FILE),
+            _ => None,
+        }
+    }
+
     /// Switches a learning controller to training or frozen. The MPC has no such switch:
     /// without a model it identifies one (its "training"), with one it only controls.
     pub fn set_training(&mut self, training: bool) {

@@ -36,8 +36,24 @@ pub struct TrainArgs {
     /// The training folder (default: runs/<name>-train).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Which epochs' checkpoints keep the replay buffer.
+    #[arg(long, value_enum, default_value_t = KeepReplay::All)]
+    pub keep_replay: KeepReplay,
     #[command(flatten)]
     pub run: RunOptions,
+}
+
+/// Which epochs' checkpoints keep the DQN's replay buffer (15 MB for a year of six zones,
+/// the largest file of a checkpoint).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum KeepReplay {
+    /// Every epoch's: training can start again from any of them as it was.
+    #[default]
+    All,
+    /// Only the newest finished epoch's, which is all resuming needs (a study's tasks use
+    /// this). The older checkpoints keep their networks and optimiser: they evaluate as
+    /// before, and training from one starts with an empty buffer.
+    Last,
 }
 
 #[derive(Args, Debug)]
@@ -324,12 +340,14 @@ fn shared_baseline(mut base: SwarmFile, dir: &Path, shared: &Path, run: &RunOpti
 
 /// Trains `template`'s controller for `epochs` epochs into `out/epoch-<n>` (resuming after the
 /// epochs already done), each against the baseline energy `baseline_mj`; writes the history
-/// and its figure. Returns each epoch's figures and the last checkpoint.
+/// and its figure. With [`KeepReplay::Last`], each finished epoch removes the replay buffer
+/// from the epoch before it. Returns each epoch's figures and the last checkpoint.
 pub(crate) fn train_epochs(
     template: &SwarmFile,
     out: &Path,
     epochs: u32,
     baseline_mj: f64,
+    keep: KeepReplay,
     run: &RunOptions,
 ) -> Result<(Vec<RunFigures>, PathBuf)> {
     let mut history: Vec<RunFigures> = Vec::new();
@@ -338,6 +356,17 @@ pub(crate) fn train_epochs(
     let Some(meta_file) = template.controller.spec.checkpoint_file() else {
         bail!("controller.kind {kind:?} does not learn");
     };
+    let replay_file = template.controller.spec.replay_file();
+    if let (Some(given), Some(replay)) = (&previous, replay_file)
+        && given.join(meta_file).is_file()
+        && !given.join(replay).exists()
+    {
+        eprintln!(
+            "vavswarm: {} has no replay buffer (`--keep-replay last` keeps it only in the newest epoch); \
+             training starts from its networks with an empty buffer",
+            given.display()
+        );
+    }
     for epoch in 1..=epochs {
         let dir = out.join(format!("epoch-{epoch}"));
         let done = finished(&dir) && dir.join("checkpoint").join(meta_file).exists();
@@ -372,7 +401,21 @@ pub(crate) fn train_epochs(
         );
         draw_run_figures(template, &dir, run.week, &format!("epoch {epoch}"));
         history.push(figures);
-        previous = Some(dir.join("checkpoint"));
+        let checkpoint = dir.join("checkpoint");
+        if let (KeepReplay::Last, Some(replay), Some(older)) = (keep, replay_file, &previous)
+            && older.starts_with(out)
+            && checkpoint.join(meta_file).is_file()
+        {
+            // This epoch's checkpoint is whole (its meta file is written last), so the one
+            // before it is no longer needed to resume. A checkpoint given from outside the
+            // training folder is never touched.
+            let file = older.join(replay);
+            if file.exists() {
+                std::fs::remove_file(&file)
+                    .with_context(|| format!("cannot remove {}", file.display()))?;
+            }
+        }
+        previous = Some(checkpoint);
         write_history(out, &history)?;
         if matches!(template.controller.spec, ControllerSpec::Mpc(_)) {
             // Identification is its only learning: one epoch is all it has.
@@ -471,7 +514,14 @@ pub fn train(args: TrainArgs) -> Result<()> {
         baseline_mj
     );
 
-    let (_, last) = train_epochs(&template, &out, args.epochs, baseline_mj, &args.run)?;
+    let (_, last) = train_epochs(
+        &template,
+        &out,
+        args.epochs,
+        baseline_mj,
+        args.keep_replay,
+        &args.run,
+    )?;
     println!(
         "trained: {} (checkpoint of the last epoch: {})",
         out.display(),

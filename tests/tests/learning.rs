@@ -173,6 +173,29 @@ fn the_dqn_trains_epoch_after_epoch_resumes_and_is_evaluated_frozen() {
         episode(&eval_out.join("greenville/dqn"))["steps"].as_u64(),
         Some(STEPS)
     );
+
+    // A third epoch keeping only the newest replay buffer: it still resumes from the second
+    // epoch's whole buffer, then the older checkpoints lose theirs and keep their networks.
+    let replay = |epoch: &str| out.join(epoch).join("checkpoint/replay.safetensors");
+    assert!(replay("epoch-1").is_file() && replay("epoch-2").is_file());
+    let printed = ok(vavswarm()
+        .args(["train", "--epochs", "3", "--keep-replay", "last", "--out"])
+        .arg(&out)
+        .arg(&swarm)
+        .output()
+        .unwrap());
+    assert!(printed.contains("dqn epoch 3:"), "{printed}");
+    assert_eq!(
+        json(&out.join("epoch-3/controller.json"))["controller"]["replay_len"].as_u64(),
+        Some(3 * (STEPS - 1))
+    );
+    assert!(!replay("epoch-1").exists() && !replay("epoch-2").exists());
+    assert!(replay("epoch-3").is_file());
+    for epoch in ["epoch-1", "epoch-2", "epoch-3"] {
+        let checkpoint = out.join(epoch).join("checkpoint");
+        assert!(checkpoint.join("learner.json").is_file(), "{epoch}");
+        assert!(checkpoint.join("online.safetensors").is_file(), "{epoch}");
+    }
 }
 
 #[test]

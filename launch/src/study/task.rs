@@ -189,6 +189,9 @@ pub fn run(study: &Study, task: &Task, out: &Path, mode: RunMode) -> Result<Outc
             train_dir.as_os_str(),
             "--baselines".as_ref(),
             baselines.as_os_str(),
+            // Resuming needs only the newest epoch's replay buffer: 15 MB an epoch saved.
+            "--keep-replay".as_ref(),
+            "last".as_ref(),
         ]
         .into_iter()
         .chain(in_process.map(std::ffi::OsStr::new)),
