@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use vavswarm_report::pareto::{self, Goal, Scatter, ScatterPoint, ScatterSeries};
 use vavswarm_report::sweep::{self, Sweep, SweepPanel, SweepPoint, SweepSeries};
 
+use super::beside::{self, Beside};
 use super::file::{OperatingPoint, PaperRow, Study, labels, show_value};
 use super::task;
 use crate::compare::Spread;
@@ -113,6 +114,9 @@ pub struct Table {
     /// The study's operating points, each with the point chosen for it.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub operating_points: Vec<Chosen>,
+    /// A comparison's controllers shown with the points (`--beside`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub beside: Option<Beside>,
 }
 
 /// One training epoch of one point, over the seeds that have it (each task's
@@ -484,8 +488,9 @@ const METRICS: [Metric; 13] = [
     ),
 ];
 
-/// Reads every finished task of the study in `out`.
-pub fn collect(study: &Study, out: &Path) -> Result<Table> {
+/// Reads every finished task of the study in `out`, and the comparison in `beside` if given.
+pub fn collect(study: &Study, out: &Path, beside: Option<&Path>) -> Result<Table> {
+    let beside = beside.map(|dir| beside::load(dir, study)).transpose()?;
     let mut rows = Vec::new();
     let mut missing = Vec::new();
     for (p, point) in study.points.iter().enumerate() {
@@ -581,7 +586,22 @@ pub fn collect(study: &Study, out: &Path) -> Result<Table> {
         operating_points: choose(&study.operating_points, &rows),
         rows,
         missing,
+        beside,
     })
+}
+
+/// The rows drawn on the trade-off figure (evaluated where they trained), each with its
+/// label: the paper's row name where the study gives one, else the point's id.
+fn trained_rows(table: &Table) -> Vec<(&str, &Row)> {
+    table
+        .rows
+        .iter()
+        .filter(|r| r.trained && r.saving_pct.mean.is_finite())
+        .map(|r| {
+            let label = r.paper.as_ref().and_then(|p| p.label.as_deref());
+            (label.unwrap_or(&r.point), r)
+        })
+        .collect()
 }
 
 /// The metrics the paper gives for some row of the study.
@@ -683,6 +703,9 @@ pub fn markdown(table: &Table) -> String {
     if !table.operating_points.is_empty() {
         t.push_str("\nOperating points: the point nearest each comfort compliance ratio (CCR, 100 minus the time outside 71-74 F) where it trained.\n\n");
         t.push_str(&operating_markdown(table));
+    }
+    if let Some(b) = &table.beside {
+        t.push_str(&beside::markdown(b, &trained_rows(table)));
     }
     t
 }
@@ -789,32 +812,37 @@ fn where_trained(study: &Study) -> String {
 /// The trade-off scatter and one sweep per numeric field, of the training location. A figure
 /// that cannot be drawn is reported, not fatal: the tables stand without it.
 fn draw_figures(study: &Study, table: &Table, dir: &Path) {
-    let trained: Vec<&Row> = table
-        .rows
-        .iter()
-        .filter(|r| r.trained && r.saving_pct.mean.is_finite())
-        .collect();
+    let trained = trained_rows(table);
     if trained.len() >= 2 {
-        let series = |name: &str, x: fn(&Row) -> &Stat| ScatterSeries {
-            name: name.into(),
-            points: trained
-                .iter()
-                .map(|r| ScatterPoint {
-                    label: r
-                        .paper
-                        .as_ref()
-                        .and_then(|p| p.label.clone())
-                        .unwrap_or_else(|| r.point.clone()),
+        let series =
+            |name: &str, x: fn(&Row) -> &Stat, theirs: fn(&beside::Controller) -> Spread| {
+                let ours = trained.iter().map(|(label, r)| ScatterPoint {
+                    label: (*label).to_string(),
                     x: x(r).mean,
                     y: r.saving_pct.mean,
                     x_spread: x(r).spread(),
                     y_spread: r.saving_pct.spread(),
-                })
-                .collect(),
-        };
+                });
+                let controllers = table.beside.iter().flat_map(Beside::saving);
+                let beside = controllers.map(|c| ScatterPoint {
+                    label: c.name.clone(),
+                    x: theirs(c).mean,
+                    y: c.saving_pct.mean,
+                    x_spread: (c.seeds > 1).then_some(theirs(c).half_range),
+                    y_spread: (c.seeds > 1).then_some(c.saving_pct.half_range),
+                });
+                ScatterSeries {
+                    name: name.into(),
+                    points: ours.chain(beside).collect(),
+                }
+            };
+        let beside = table.beside.as_ref().map_or_else(String::new, |b| {
+            let name = b.folder.file_name().unwrap_or_default().to_string_lossy();
+            format!(", beside {name}")
+        });
         let figure = Scatter {
             title: format!(
-                "{}: saving against comfort, {} ({})",
+                "{}: saving against comfort, {} ({}){beside}",
                 study.name,
                 where_trained(study),
                 super::count(study.epochs as usize, "epoch")
@@ -824,8 +852,16 @@ fn draw_figures(study: &Study, table: &Table, dir: &Path) {
             x_goal: Goal::Min,
             y_goal: Goal::Max,
             series: vec![
-                series("outside 71–74 °F", |r| &r.violation_pct),
-                series("outside 68–77 °F", |r| &r.violation_relaxed_pct),
+                series(
+                    "outside 71–74 °F",
+                    |r| &r.violation_pct,
+                    |c| c.violation_pct,
+                ),
+                series(
+                    "outside 68–77 °F",
+                    |r| &r.violation_relaxed_pct,
+                    |c| c.violation_relaxed_pct,
+                ),
             ],
         };
         if let Err(e) = pareto::draw(dir, "pareto", &figure) {
@@ -838,8 +874,9 @@ fn draw_figures(study: &Study, table: &Table, dir: &Path) {
         eprintln!("vavswarm: no figure over epochs: {e}");
     }
     let names = labels(&study.paths);
+    let rows: Vec<&Row> = trained.iter().map(|(_, r)| *r).collect();
     for (k, path) in study.paths.iter().enumerate() {
-        if let Some(figure) = sweep_of(study, &trained, k, &names)
+        if let Some(figure) = sweep_of(study, &rows, k, &names)
             && let Err(e) = sweep::draw(dir, &format!("sweep-{}", names[k]), &figure)
         {
             eprintln!("vavswarm: no figure over {path}: {e}");
@@ -981,6 +1018,7 @@ mod tests {
             missing: vec![],
             over_epochs: vec![],
             operating_points: chosen,
+            beside: None,
         };
         let md = markdown(&table);
         assert!(
@@ -992,9 +1030,66 @@ mod tests {
     }
 
     #[test]
+    fn a_comparison_beside_the_points_shares_their_front() {
+        let spread = |mean: f64| Spread {
+            mean,
+            half_range: 0.0,
+        };
+        let controller =
+            |name: &str, baseline: bool, saving: f64, violation: f64| beside::Controller {
+                name: name.into(),
+                baseline,
+                seeds: 1,
+                saving_pct: spread(saving),
+                violation_pct: spread(violation),
+                violation_relaxed_pct: spread(0.0),
+                discomfort_kh: spread(1.0),
+            };
+        // The points save 20 % (the test rows) at 1 % and 6 %; the rule saves 22 % at 2 %,
+        // the MPC 26 % at 16 %, and the schedule is the baseline at 0.5 %.
+        let mut rows = vec![row("eta_s=1", 1.0, true), row("eta_s=2", 6.0, true)];
+        rows.push(row("eta_s=3", 0.5, false));
+        let table = Table {
+            name: "s".into(),
+            epochs: 1,
+            seeds: vec![1],
+            paths: vec![],
+            rows,
+            missing: vec![],
+            over_epochs: vec![],
+            operating_points: vec![],
+            beside: Some(Beside {
+                folder: "/runs/cmp".into(),
+                controllers: vec![
+                    controller("schedule", true, f64::NAN, 0.5),
+                    controller("optimal-start", false, 22.0, 2.0),
+                    controller("mpc", false, 26.0, 16.0),
+                ],
+            }),
+        };
+        let md = markdown(&table);
+        assert!(md.contains("| schedule | 1 | - | 0.50 |"), "{md}");
+        assert!(
+            md.contains("| optimal-start | 1 | 22.00 | 2.00 | 0.00 | 1.0 |"),
+            "{md}"
+        );
+        // eta_s=2 is beaten by the rule; the untrained row and the schedule are not drawn.
+        assert!(
+            md.contains("71-74 °F, the study's points and these together (the schedule aside, as the baseline): eta_s=1, optimal-start, mpc."),
+            "{md}"
+        );
+        // Against 68-77 °F every one is at 0.1 % or 0 %: the rule and the MPC beat the points.
+        assert!(
+            md.contains("Against the time outside 68-77 °F: mpc."),
+            "{md}"
+        );
+    }
+
+    #[test]
     fn the_extra_figures_show_only_where_the_paper_gives_them() {
         let mut rows = vec![row("a", 1.0, true)];
         let t = |rows: Vec<Row>| Table {
+            beside: None,
             name: "x".into(),
             epochs: 1,
             seeds: vec![1],

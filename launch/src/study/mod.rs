@@ -5,6 +5,7 @@
 //! skipped and an interrupted one resumes from its last checkpoint. The result is a table
 //! (Markdown, CSV, JSON) and figures, built from the task folders (`--collect` alone).
 
+mod beside;
 pub mod collect;
 pub mod file;
 pub mod local;
@@ -71,6 +72,10 @@ pub struct StudyArgs {
     /// Build the tables and figures from the task folders; run nothing.
     #[arg(long, conflicts_with = "dry_run")]
     pub collect: bool,
+    /// A `vavswarm compare` folder of the scenario the points train in: its controllers go on
+    /// the trade-off figure with the points, under one Pareto front, and below the table.
+    #[arg(long, value_name = "DIR")]
+    pub beside: Option<PathBuf>,
 }
 
 /// One line of `tasks.json`: which point and seed an index (a Slurm array task) is.
@@ -104,8 +109,9 @@ pub fn run(args: StudyArgs) -> Result<()> {
     if let Some(index) = args.task {
         return run_task(&study, &out, index, mode);
     }
+    let beside = args.beside.as_deref();
     if args.collect {
-        return collect(&study, &out).map(|_| ());
+        return collect(&study, &out, beside).map(|_| ());
     }
 
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
@@ -153,7 +159,7 @@ pub fn run(args: StudyArgs) -> Result<()> {
         .iter()
         .filter_map(|(_, r)| r.as_ref().err().map(|e| format!("{e:#}")))
         .collect();
-    collect(&study, &out)?;
+    collect(&study, &out, beside)?;
     if !failed.is_empty() {
         bail!(
             "{} of {} tasks failed (run the study again to retry them):\n{}",
@@ -197,15 +203,16 @@ fn run_task(study: &Study, out: &Path, index: usize, mode: RunMode) -> Result<()
     Ok(())
 }
 
-/// The tables and figures from the task folders, printed and written.
-fn collect(study: &Study, out: &Path) -> Result<collect::Table> {
+/// The tables and figures from the task folders (with a comparison's controllers beside the
+/// points if given), printed and written.
+fn collect(study: &Study, out: &Path, beside: Option<&Path>) -> Result<collect::Table> {
     if !out.is_dir() {
         bail!(
             "{} holds no study: run it first (or give its folder with --out)",
             out.display()
         );
     }
-    let table = collect::collect(study, out)?;
+    let table = collect::collect(study, out, beside)?;
     let done = study.tasks.len() - table.missing.len();
     if done == 0 {
         bail!(
@@ -260,7 +267,7 @@ fn print_plan(study: &Study, out: &Path, states: &[State]) {
 fn slurm(study: &Study, out: &Path, todo: &[usize], args: &StudyArgs, mode: RunMode) -> Result<()> {
     if todo.is_empty() {
         eprintln!("vavswarm: every task is done; nothing to submit");
-        return collect(study, out).map(|_| ());
+        return collect(study, out, args.beside.as_deref()).map(|_| ());
     }
     let resources = slurm::Resources {
         jobs: args.jobs,
@@ -299,7 +306,7 @@ fn slurm(study: &Study, out: &Path, todo: &[usize], args: &StudyArgs, mode: RunM
     let progress = local::Progress::new(study, out, tasks, true);
     let submitted = slurm::submit(&path, true, |ended| progress.watch(ended));
     progress.bar.finish_and_clear();
-    let table = collect(study, out);
+    let table = collect(study, out, args.beside.as_deref());
     let id = submitted?;
     let table = table?;
     if !table.missing.is_empty() {
