@@ -13,6 +13,23 @@ use super::file::Study;
 use crate::compare::Spread;
 use crate::swarm::SwarmFile;
 
+/// What `--beside` and `--beside-controllers` ask for.
+#[derive(Debug, Clone)]
+pub struct Wanted {
+    pub folder: PathBuf,
+    /// Only these controllers, by name; empty for all.
+    pub controllers: Vec<String>,
+}
+
+impl Wanted {
+    pub fn new(folder: &Path, controllers: &[String]) -> Wanted {
+        Wanted {
+            folder: folder.to_path_buf(),
+            controllers: controllers.to_vec(),
+        }
+    }
+}
+
 /// The comparison's rows, as `compare.json` has them.
 #[derive(Debug, Clone, Serialize)]
 pub struct Beside {
@@ -71,8 +88,8 @@ impl JsonSpread {
 
 /// Reads the comparison in `dir` and checks that it ran the scenario every point of the study
 /// trains in: a saving is against that scenario's schedule year.
-pub fn load(dir: &Path, study: &Study) -> Result<Beside> {
-    let folder = crate::train::absolute(dir)?;
+pub fn load(wanted: &Wanted, study: &Study) -> Result<Beside> {
+    let folder = crate::train::absolute(&wanted.folder)?;
     let what = || format!("--beside {}", folder.display());
     let json = folder.join("compare.json");
     let text = std::fs::read_to_string(&json).with_context(|| {
@@ -107,8 +124,19 @@ pub fn load(dir: &Path, study: &Study) -> Result<Beside> {
             );
         }
     }
+    for name in &wanted.controllers {
+        if !rows.iter().any(|r| &r.controller == name) {
+            let names: Vec<&str> = rows.iter().map(|r| r.controller.as_str()).collect();
+            bail!(
+                "--beside-controllers: {name:?} is not in {} (it has {})",
+                json.display(),
+                names.join(", ")
+            );
+        }
+    }
     let controllers = rows
         .iter()
+        .filter(|r| wanted.controllers.is_empty() || wanted.controllers.contains(&r.controller))
         .map(|r| Controller {
             name: r.controller.clone(),
             baseline: r.baseline,
@@ -249,23 +277,37 @@ mod tests {
         .unwrap();
         let study = Study::load(&file).unwrap();
 
-        let b = load(&comparison(dir.path(), "greenville"), &study).unwrap();
+        let all = |folder: PathBuf| Wanted::new(&folder, &[]);
+        let greenville = comparison(dir.path(), "greenville");
+        let b = load(&all(greenville.clone()), &study).unwrap();
         let names: Vec<&str> = b.controllers.iter().map(|c| c.name.as_str()).collect();
         assert_eq!(names, ["schedule", "optimal-start"]);
         assert!(b.controllers[0].baseline && b.controllers[0].saving_pct.mean.is_nan());
         assert_eq!(b.controllers[1].saving_pct.mean, 25.85);
         let saving: Vec<&str> = b.saving().map(|c| c.name.as_str()).collect();
         assert_eq!(saving, ["optimal-start"]);
+        let only = Wanted::new(&greenville, &["optimal-start".into()]);
+        let b = load(&only, &study).unwrap();
+        assert_eq!(b.controllers.len(), 1);
+        let typo = Wanted::new(&greenville, &["optimal_start".into()]);
+        let err = format!("{:#}", load(&typo, &study).unwrap_err());
+        assert!(
+            err.contains("\"optimal_start\" is not in") && err.contains("schedule, optimal-start"),
+            "{err}"
+        );
 
         let err = format!(
             "{:#}",
-            load(&comparison(dir.path(), "phoenix"), &study).unwrap_err()
+            load(&all(comparison(dir.path(), "phoenix")), &study).unwrap_err()
         );
         assert!(
             err.contains("ran plan-a in phoenix") && err.contains("trains plan-a in greenville"),
             "{err}"
         );
-        let err = format!("{:#}", load(dir.path(), &study).unwrap_err());
+        let err = format!(
+            "{:#}",
+            load(&all(dir.path().to_path_buf()), &study).unwrap_err()
+        );
         assert!(err.contains("compare.json"), "{err}");
     }
 }

@@ -489,8 +489,8 @@ const METRICS: [Metric; 13] = [
 ];
 
 /// Reads every finished task of the study in `out`, and the comparison in `beside` if given.
-pub fn collect(study: &Study, out: &Path, beside: Option<&Path>) -> Result<Table> {
-    let beside = beside.map(|dir| beside::load(dir, study)).transpose()?;
+pub fn collect(study: &Study, out: &Path, beside: Option<&beside::Wanted>) -> Result<Table> {
+    let beside = beside.map(|w| beside::load(w, study)).transpose()?;
     let mut rows = Vec::new();
     let mut missing = Vec::new();
     for (p, point) in study.points.iter().enumerate() {

@@ -6,6 +6,7 @@
 //! (Markdown, CSV, JSON) and figures, built from the task folders (`--collect` alone).
 
 mod beside;
+use beside::Wanted;
 pub mod collect;
 pub mod file;
 pub mod local;
@@ -76,6 +77,9 @@ pub struct StudyArgs {
     /// the trade-off figure with the points, under one Pareto front, and below the table.
     #[arg(long, value_name = "DIR")]
     pub beside: Option<PathBuf>,
+    /// With --beside: only these of its controllers, by name (default: all).
+    #[arg(long, value_delimiter = ',', requires = "beside")]
+    pub beside_controllers: Vec<String>,
 }
 
 /// One line of `tasks.json`: which point and seed an index (a Slurm array task) is.
@@ -109,7 +113,11 @@ pub fn run(args: StudyArgs) -> Result<()> {
     if let Some(index) = args.task {
         return run_task(&study, &out, index, mode);
     }
-    let beside = args.beside.as_deref();
+    let beside = args
+        .beside
+        .as_deref()
+        .map(|dir| Wanted::new(dir, &args.beside_controllers));
+    let beside = beside.as_ref();
     if args.collect {
         return collect(&study, &out, beside).map(|_| ());
     }
@@ -145,7 +153,7 @@ pub fn run(args: StudyArgs) -> Result<()> {
     );
 
     if args.slurm {
-        return slurm(&study, &out, &todo, &args, mode);
+        return slurm(&study, &out, &todo, &args, beside, mode);
     }
     if args.dry_run {
         print_plan(&study, &out, &states);
@@ -205,7 +213,7 @@ fn run_task(study: &Study, out: &Path, index: usize, mode: RunMode) -> Result<()
 
 /// The tables and figures from the task folders (with a comparison's controllers beside the
 /// points if given), printed and written.
-fn collect(study: &Study, out: &Path, beside: Option<&Path>) -> Result<collect::Table> {
+fn collect(study: &Study, out: &Path, beside: Option<&Wanted>) -> Result<collect::Table> {
     if !out.is_dir() {
         bail!(
             "{} holds no study: run it first (or give its folder with --out)",
@@ -264,10 +272,17 @@ fn print_plan(study: &Study, out: &Path, states: &[State]) {
 }
 
 /// `--slurm`: the job script, submitted unless `--dry-run`.
-fn slurm(study: &Study, out: &Path, todo: &[usize], args: &StudyArgs, mode: RunMode) -> Result<()> {
+fn slurm(
+    study: &Study,
+    out: &Path,
+    todo: &[usize],
+    args: &StudyArgs,
+    beside: Option<&Wanted>,
+    mode: RunMode,
+) -> Result<()> {
     if todo.is_empty() {
         eprintln!("vavswarm: every task is done; nothing to submit");
-        return collect(study, out, args.beside.as_deref()).map(|_| ());
+        return collect(study, out, beside).map(|_| ());
     }
     let resources = slurm::Resources {
         jobs: args.jobs,
@@ -306,7 +321,7 @@ fn slurm(study: &Study, out: &Path, todo: &[usize], args: &StudyArgs, mode: RunM
     let progress = local::Progress::new(study, out, tasks, true);
     let submitted = slurm::submit(&path, true, |ended| progress.watch(ended));
     progress.bar.finish_and_clear();
-    let table = collect(study, out, args.beside.as_deref());
+    let table = collect(study, out, beside);
     let id = submitted?;
     let table = table?;
     if !table.missing.is_empty() {
