@@ -985,6 +985,21 @@ mod tests {
         }
     }
 
+    /// A one-seed, one-epoch study's table of `rows`, with nothing else in it.
+    fn table(rows: Vec<Row>) -> Table {
+        Table {
+            name: "s".into(),
+            epochs: 1,
+            seeds: vec![1],
+            paths: vec![],
+            rows,
+            missing: vec![],
+            over_epochs: vec![],
+            operating_points: vec![],
+            beside: None,
+        }
+    }
+
     fn wanted(ccr_pct: f64) -> OperatingPoint {
         OperatingPoint {
             ccr_pct,
@@ -1010,15 +1025,8 @@ mod tests {
         assert_eq!(picked, [Some(2), Some(1), Some(0)]);
         assert!((chosen[0].ccr_pct - 99.2).abs() < 1e-9);
         let table = Table {
-            name: "ccr".into(),
-            epochs: 1,
-            seeds: vec![1],
-            paths: vec![],
-            rows,
-            missing: vec![],
-            over_epochs: vec![],
             operating_points: chosen,
-            beside: None,
+            ..table(rows)
         };
         let md = markdown(&table);
         assert!(
@@ -1050,14 +1058,6 @@ mod tests {
         let mut rows = vec![row("eta_s=1", 1.0, true), row("eta_s=2", 6.0, true)];
         rows.push(row("eta_s=3", 0.5, false));
         let table = Table {
-            name: "s".into(),
-            epochs: 1,
-            seeds: vec![1],
-            paths: vec![],
-            rows,
-            missing: vec![],
-            over_epochs: vec![],
-            operating_points: vec![],
             beside: Some(Beside {
                 folder: "/runs/cmp".into(),
                 controllers: vec![
@@ -1066,6 +1066,7 @@ mod tests {
                     controller("mpc", false, 26.0, 16.0),
                 ],
             }),
+            ..table(rows)
         };
         let md = markdown(&table);
         assert!(md.contains("| schedule | 1 | - | 0.50 |"), "{md}");
@@ -1088,17 +1089,7 @@ mod tests {
     #[test]
     fn the_extra_figures_show_only_where_the_paper_gives_them() {
         let mut rows = vec![row("a", 1.0, true)];
-        let t = |rows: Vec<Row>| Table {
-            beside: None,
-            name: "x".into(),
-            epochs: 1,
-            seeds: vec![1],
-            paths: vec![],
-            rows,
-            missing: vec![],
-            over_epochs: vec![],
-            operating_points: vec![],
-        };
+        let t = table;
         let md = markdown(&t(rows.clone()));
         assert!(!md.contains("HVAC MJ"), "{md}");
         let csv_text = csv(&t(rows.clone()));
