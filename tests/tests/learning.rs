@@ -94,15 +94,17 @@ fn the_dqn_trains_epoch_after_epoch_resumes_and_is_evaluated_frozen() {
         "[controller]\nkind = \"dqn\"\n[controller.learner]\nlearning_starts = 64\nbatch_size = 32\nseed = 3\n",
     );
     let out = dir.path().join("train");
-    let train = |epochs: &str| {
+    let train = |args: &[&str]| {
         vavswarm()
-            .args(["train", "--epochs", epochs, "--out"])
+            .arg("train")
+            .args(args)
+            .arg("--out")
             .arg(&out)
             .arg(&swarm)
             .output()
             .unwrap()
     };
-    let printed = ok(train("2"));
+    let printed = ok(train(&["--epochs", "2"]));
     assert!(printed.contains("dqn epoch 2:"), "{printed}");
 
     let first = json(&out.join("epoch-1/controller.json"));
@@ -143,7 +145,7 @@ fn the_dqn_trains_epoch_after_epoch_resumes_and_is_evaluated_frozen() {
     assert!(rewards.iter().all(|r| *r <= 0.0) && rewards.iter().any(|r| *r < 0.0));
 
     // Asking for the same epochs again does nothing new.
-    let again = ok(train("2"));
+    let again = ok(train(&["--epochs", "2"]));
     assert!(again.contains("dqn epoch 2:"), "{again}");
     assert_eq!(
         updates(&json(&out.join("epoch-2/controller.json"))),
@@ -178,12 +180,7 @@ fn the_dqn_trains_epoch_after_epoch_resumes_and_is_evaluated_frozen() {
     // epoch's whole buffer, then the older checkpoints lose theirs and keep their networks.
     let replay = |epoch: &str| out.join(epoch).join("checkpoint/replay.safetensors");
     assert!(replay("epoch-1").is_file() && replay("epoch-2").is_file());
-    let printed = ok(vavswarm()
-        .args(["train", "--epochs", "3", "--keep-replay", "last", "--out"])
-        .arg(&out)
-        .arg(&swarm)
-        .output()
-        .unwrap());
+    let printed = ok(train(&["--epochs", "3", "--keep-replay", "last"]));
     assert!(printed.contains("dqn epoch 3:"), "{printed}");
     assert_eq!(
         json(&out.join("epoch-3/controller.json"))["controller"]["replay_len"].as_u64(),

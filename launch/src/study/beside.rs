@@ -105,7 +105,8 @@ pub fn load(wanted: &Wanted, study: &Study) -> Result<Beside> {
     let theirs = SwarmFile::load(&ran)
         .with_context(|| format!("{}: cannot read its schedule run's swarm file", what()))?
         .scenario;
-    for t in &study.tasks {
+    // The seeds of a point share its scenario: one task of each is enough.
+    for t in study.tasks.iter().filter(|t| t.seed == study.seeds[0]) {
         let ours = toml::from_str::<SwarmFile>(&t.swarm_text)?.scenario;
         if ours != theirs {
             let show = |s: &vavswarm_plant::scenario::Scenario| {
