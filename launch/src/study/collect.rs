@@ -315,8 +315,30 @@ fn operating_markdown(table: &Table) -> String {
             show_paper("signal_changes", w.signal_changes)
         ));
     }
+    let far: Vec<String> = table
+        .operating_points
+        .iter()
+        .filter(|c| (c.ccr_pct - c.wanted.ccr_pct).abs() > FAR_CCR_POINTS)
+        .filter_map(|c| {
+            let r = &table.rows[c.row?];
+            Some(format!(
+                "{} % (nearest: {}, {:.2} %)",
+                c.wanted.ccr_pct, r.point, c.ccr_pct
+            ))
+        })
+        .collect();
+    if !far.is_empty() {
+        t.push_str(&format!(
+            "\nNo point is within {FAR_CCR_POINTS} points of CCR {}: its row is the nearest the scan reached, not the CCR. A wider scan may reach it.\n",
+            far.join("; ")
+        ));
+    }
     t
 }
+
+/// How far (points of CCR) a chosen row may lie from its operating point before the table
+/// says that the scan did not reach it.
+const FAR_CCR_POINTS: f64 = 0.5;
 
 /// The frozen run's figures in a task's `evaluation/evaluation.json` (written by
 /// `vavswarm evaluate`); NaN is written as null.
@@ -1031,6 +1053,18 @@ mod tests {
         let md = markdown(&table);
         assert!(
             md.contains("| Ours @ 99% CCR | eta_t=20 | 99.20 | 20.00 | 0.80 | 0.10 | 2.00 | 1,000 | 37.48 | - | - | 36,057 |"),
+            "{md}"
+        );
+        // 95 % is a point away from the nearest row (94 %): the table says it was not reached,
+        // and names only that one.
+        assert!(
+            md.contains(
+                "No point is within 0.5 points of CCR 95 % (nearest: eta_t=1, 94.00 %): its row"
+            ),
+            "{md}"
+        );
+        assert!(
+            !md.contains("CCR 99 %") && !md.contains("98.5 % (nearest"),
             "{md}"
         );
         // No row evaluated yet: the operating point is listed, chosen from nothing.
