@@ -5,6 +5,7 @@
 use std::path::Path;
 
 use plotters::coord::Shift;
+use plotters::coord::ranged1d::{AsRangedCoord, Ranged, ValueFormatter};
 use plotters::prelude::*;
 
 use crate::canvas::{
@@ -105,7 +106,98 @@ impl Plot<'_> {
     fn color(&self, name: &str) -> RGBColor {
         series_color(self.names.iter().position(|n| *n == name).unwrap_or(0))
     }
+
+    /// One panel on `area`, its x axis `x` (linear or logarithmic).
+    fn panel<DB, X>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        x: X,
+        panel: &SweepPanel,
+        last: bool,
+        whole: bool,
+    ) -> Result<(), DrawError>
+    where
+        DB: DrawingBackend,
+        X: AsRangedCoord<Value = f64>,
+        X::CoordDescType: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    {
+        let x_tick = |x: &f64| {
+            if whole && (x - x.round()).abs() > 1e-9 {
+                String::new()
+            } else {
+                tick(x)
+            }
+        };
+        let ys = panel.series.iter().flat_map(|s| &s.points).flat_map(|p| {
+            let s = p.spread.unwrap_or(0.0);
+            [p.y - s, p.y + s]
+        });
+        let y_range = padded(finite_bounds(ys), 0.1, 1e-3, 0.0..1.0);
+        let mut chart = ChartBuilder::on(area)
+            .margin(10)
+            .x_label_area_size(if last { 55 } else { 25 })
+            .y_label_area_size(80)
+            .build_cartesian_2d(x, y_range)?;
+        let mut mesh = chart.configure_mesh();
+        mesh.light_line_style(GRID)
+            .bold_line_style(GRID_BOLD)
+            .max_light_lines(1)
+            .x_label_formatter(&x_tick)
+            .y_label_formatter(&tick)
+            .y_desc(panel.y_label.as_str())
+            .label_style(text(16.0))
+            .axis_desc_style(text(17.0));
+        if last {
+            mesh.x_desc(self.figure.x_label.as_str());
+        }
+        mesh.draw()?;
+        for s in &panel.series {
+            let color = self.color(&s.name);
+            let mut pts = s.points.clone();
+            pts.sort_by(|a, b| a.x.total_cmp(&b.x));
+            for run in finite_runs(pts.iter().map(|p| (p.x, p.y))) {
+                chart.draw_series(LineSeries::new(run.clone(), color.stroke_width(2)))?;
+                chart.draw_series(run.into_iter().map(|p| Circle::new(p, 4, color.filled())))?;
+            }
+            for p in pts.iter().filter(|p| p.x.is_finite() && p.y.is_finite()) {
+                if let Some(d) = p.spread.filter(|d| *d > 0.0) {
+                    chart.draw_series([PathElement::new(
+                        vec![(p.x, p.y - d), (p.x, p.y + d)],
+                        color.mix(0.7).stroke_width(2),
+                    )])?;
+                }
+            }
+        }
+        Ok(())
+    }
 }
+
+/// A log axis's ticks over `range`: labelled at 1, 2 and 5 times a power of ten, a light
+/// grid line at the other multiples.
+fn log_ticks(range: &std::ops::Range<f64>) -> (Vec<f64>, Vec<f64>) {
+    let (mut labelled, mut light) = (Vec::new(), Vec::new());
+    let mut decade = 10f64.powf(range.start.log10().floor());
+    while decade <= range.end {
+        for m in 1..10 {
+            let x = decade * f64::from(m);
+            if range.contains(&x) {
+                if [1, 2, 5].contains(&m) {
+                    labelled.push(x);
+                } else {
+                    light.push(x);
+                }
+            }
+        }
+        decade *= 10.0;
+    }
+    (labelled, light)
+}
+
+/// A parameter whose largest value is at least this many times its smallest (all above 0)
+/// is drawn on a logarithmic axis.
+const LOG_SPAN: f64 = 20.0;
+/// The log axis's margin beyond the first and last value, as a factor.
+const LOG_PAD: f64 = 1.15;
 
 impl Figure for Plot<'_> {
     fn size(&self) -> (u32, u32) {
@@ -123,16 +215,9 @@ impl Figure for Plot<'_> {
             .flat_map(|p| &p.series)
             .flat_map(|s| &s.points)
             .map(|p| p.x);
-        let x_range = padded(finite_bounds(xs.clone()), 0.05, 1e-6, 0.0..1.0);
+        let bounds = finite_bounds(xs.clone());
         // Whole-number parameters (epochs, seeds, η = 1, 2, 5) get no ticks between them.
         let whole = xs.filter(|x| x.is_finite()).all(|x| x.fract() == 0.0);
-        let x_tick = |x: &f64| {
-            if whole && (x - x.round()).abs() > 1e-9 {
-                String::new()
-            } else {
-                tick(x)
-            }
-        };
         let n = f.panels.len();
         let mut rest = plots;
         for (k, panel) in f.panels.iter().enumerate() {
@@ -143,45 +228,21 @@ impl Figure for Plot<'_> {
                 let (a, b) = rest.split_vertically(PANEL_H);
                 (a, Some(b))
             };
-            let ys = panel.series.iter().flat_map(|s| &s.points).flat_map(|p| {
-                let s = p.spread.unwrap_or(0.0);
-                [p.y - s, p.y + s]
-            });
-            let y_range = padded(finite_bounds(ys), 0.1, 1e-3, 0.0..1.0);
-            let mut chart = ChartBuilder::on(&area)
-                .margin(10)
-                .x_label_area_size(if last { 55 } else { 25 })
-                .y_label_area_size(80)
-                .build_cartesian_2d(x_range.clone(), y_range)?;
-            let mut mesh = chart.configure_mesh();
-            mesh.light_line_style(GRID)
-                .bold_line_style(GRID_BOLD)
-                .max_light_lines(1)
-                .x_label_formatter(&x_tick)
-                .y_label_formatter(&tick)
-                .y_desc(panel.y_label.as_str())
-                .label_style(text(16.0))
-                .axis_desc_style(text(17.0));
-            if last {
-                mesh.x_desc(f.x_label.as_str());
-            }
-            mesh.draw()?;
-            for s in &panel.series {
-                let color = self.color(&s.name);
-                let mut pts = s.points.clone();
-                pts.sort_by(|a, b| a.x.total_cmp(&b.x));
-                for run in finite_runs(pts.iter().map(|p| (p.x, p.y))) {
-                    chart.draw_series(LineSeries::new(run.clone(), color.stroke_width(2)))?;
-                    chart
-                        .draw_series(run.into_iter().map(|p| Circle::new(p, 4, color.filled())))?;
+            match bounds {
+                // A parameter over two decades or more (η_T = 1 ... 100) on a log axis, so
+                // that its small values do not crowd one edge.
+                Some((lo, hi)) if lo > 0.0 && hi / lo >= LOG_SPAN => {
+                    let range = (lo / LOG_PAD)..(hi * LOG_PAD);
+                    let (labelled, light) = log_ticks(&range);
+                    let axis = range
+                        .log_scale()
+                        .with_key_points(labelled)
+                        .with_light_points(light);
+                    self.panel(&area, axis, panel, last, whole)?;
                 }
-                for p in pts.iter().filter(|p| p.x.is_finite() && p.y.is_finite()) {
-                    if let Some(d) = p.spread.filter(|d| *d > 0.0) {
-                        chart.draw_series([PathElement::new(
-                            vec![(p.x, p.y - d), (p.x, p.y + d)],
-                            color.mix(0.7).stroke_width(2),
-                        )])?;
-                    }
+                _ => {
+                    let range = padded(bounds, 0.05, 1e-6, 0.0..1.0);
+                    self.panel(&area, range, panel, last, whole)?;
                 }
             }
             match below {

@@ -444,6 +444,61 @@ fn sweep_figure() {
     check(&w, (1200, 60 + 230 + 40), &["Saving (%)"]);
 }
 
+/// A parameter over two decades (an η_T scan from 1 to 100) goes on a log axis: its ticks
+/// include 2 and 5 near the left, which a linear axis of 0-100 would not label.
+#[test]
+fn sweep_over_decades_is_logarithmic() {
+    let out = out();
+    let scan = |xs: &[f64]| Sweep {
+        title: "CCR scan".into(),
+        x_label: "eta_t".into(),
+        panels: vec![SweepPanel {
+            y_label: "Outside 71–74 °F (%)".into(),
+            series: vec![SweepSeries {
+                name: "scan".into(),
+                points: xs
+                    .iter()
+                    .map(|&x| SweepPoint {
+                        x,
+                        y: 16.0 / x.sqrt(),
+                        spread: None,
+                    })
+                    .collect(),
+            }],
+        }],
+    };
+    let w = sweep::draw(
+        &out.dir,
+        "sweep-log",
+        &scan(&[1.0, 2.0, 5.0, 10.0, 30.0, 100.0]),
+    )
+    .unwrap();
+    let svg = std::fs::read_to_string(&w.svg).unwrap();
+    let labels = |svg: &str| -> Vec<String> {
+        ["2", "5", "20", "50", "60", "80"]
+            .iter()
+            .filter(|t| svg.contains(&format!(">\n{t}\n</text>")))
+            .map(|t| t.to_string())
+            .collect()
+    };
+    let log = labels(&svg);
+    assert!(
+        log.contains(&"2".into()) && log.contains(&"5".into()),
+        "{log:?}"
+    );
+    assert!(
+        !log.contains(&"60".into()) && !log.contains(&"80".into()),
+        "{log:?}"
+    );
+    // The same scan from 10 to 100 spans one decade: linear, 60 and 80 labelled.
+    let w = sweep::draw(&out.dir, "sweep-lin", &scan(&[10.0, 30.0, 100.0])).unwrap();
+    let lin = labels(&std::fs::read_to_string(&w.svg).unwrap());
+    assert!(
+        lin.contains(&"60".into()) && lin.contains(&"80".into()),
+        "{lin:?}"
+    );
+}
+
 fn input_error(r: Result<Written, ReportError>, needle: &str) {
     match r {
         Err(e @ ReportError::Input { .. }) => {
