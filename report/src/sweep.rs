@@ -229,8 +229,8 @@ impl Figure for Plot<'_> {
                 (a, Some(b))
             };
             match bounds {
-                // A parameter over two decades or more (η_T = 1 ... 100) on a log axis, so
-                // that its small values do not crowd one edge.
+                // A parameter whose values span 20 times or more (η_T = 1 ... 100) on a log
+                // axis, so that its small values do not crowd one edge.
                 Some((lo, hi)) if lo > 0.0 && hi / lo >= LOG_SPAN => {
                     let range = (lo / LOG_PAD)..(hi * LOG_PAD);
                     let (labelled, light) = log_ticks(&range);
