@@ -200,19 +200,40 @@ pub fn epochs_csv(table: &Table) -> String {
     out
 }
 
+/// The points' names in a legend: their ids without the `field=value` parts every point
+/// shares (`location=miami,plan=plan-b` is `location=miami` when every point is on plan B).
+/// A point left with nothing (the only one, or all alike) keeps its whole id.
+fn legend_names(ids: &[&str]) -> Vec<String> {
+    let shared =
+        |part: &str| ids.len() > 1 && ids.iter().all(|id| id.split(',').any(|p| p == part));
+    ids.iter()
+        .map(|id| {
+            let kept: Vec<&str> = id.split(',').filter(|p| !shared(p)).collect();
+            if kept.is_empty() {
+                (*id).to_string()
+            } else {
+                kept.join(",")
+            }
+        })
+        .collect()
+}
+
 /// The figure over epochs: reward, saving and both violations, a line per point, the
 /// seeds' range as its band; `None` with fewer than two epochs.
 fn epochs_figure(study: &Study, table: &Table) -> Option<Sweep> {
     if study.epochs < 2 {
         return None;
     }
+    let ids: Vec<&str> = study.points.iter().map(|p| p.id.as_str()).collect();
+    let names = legend_names(&ids);
     let panel = |y_label: &str, get: fn(&EpochRow) -> &Stat| SweepPanel {
         y_label: y_label.into(),
         series: study
             .points
             .iter()
-            .map(|p| SweepSeries {
-                name: p.id.clone(),
+            .zip(&names)
+            .map(|(p, name)| SweepSeries {
+                name: name.clone(),
                 points: table
                     .over_epochs
                     .iter()
@@ -1031,6 +1052,19 @@ mod tests {
             humidity_violation_pct: None,
             signal_changes: Some(36057.0),
         }
+    }
+
+    #[test]
+    fn legends_leave_out_what_every_point_shares() {
+        let ids = ["location=miami,plan=plan-b", "location=boston,plan=plan-b"];
+        assert_eq!(legend_names(&ids), ["location=miami", "location=boston"]);
+        assert_eq!(
+            legend_names(&["eta_e=5,eta_t=1", "eta_e=5,eta_t=2", "eta_e=1,eta_t=1"]),
+            ["eta_e=5,eta_t=1", "eta_e=5,eta_t=2", "eta_e=1,eta_t=1"]
+        );
+        // One point, or points alike but for nothing shown: the whole id.
+        assert_eq!(legend_names(&["plan=plan-b"]), ["plan=plan-b"]);
+        assert_eq!(legend_names(&["a=1,b=2", "a=1"]), ["b=2", "a=1"]);
     }
 
     #[test]
