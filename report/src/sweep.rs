@@ -218,6 +218,15 @@ impl Figure for Plot<'_> {
         let bounds = finite_bounds(xs.clone());
         // Whole-number parameters (epochs, seeds, η = 1, 2, 5) get no ticks between them.
         let whole = xs.filter(|x| x.is_finite()).all(|x| x.fract() == 0.0);
+        // A parameter whose values span 20 times or more (η_T = 1 ... 100) on a log axis, so
+        // that its small values do not crowd one edge: its range and ticks, for every panel.
+        let log = bounds
+            .filter(|(lo, hi)| *lo > 0.0 && hi / lo >= LOG_SPAN)
+            .map(|(lo, hi)| {
+                let range = (lo / LOG_PAD)..(hi * LOG_PAD);
+                let ticks = log_ticks(&range);
+                (range, ticks)
+            });
         let n = f.panels.len();
         let mut rest = plots;
         for (k, panel) in f.panels.iter().enumerate() {
@@ -228,19 +237,16 @@ impl Figure for Plot<'_> {
                 let (a, b) = rest.split_vertically(PANEL_H);
                 (a, Some(b))
             };
-            match bounds {
-                // A parameter whose values span 20 times or more (η_T = 1 ... 100) on a log
-                // axis, so that its small values do not crowd one edge.
-                Some((lo, hi)) if lo > 0.0 && hi / lo >= LOG_SPAN => {
-                    let range = (lo / LOG_PAD)..(hi * LOG_PAD);
-                    let (labelled, light) = log_ticks(&range);
+            match &log {
+                Some((range, (labelled, light))) => {
                     let axis = range
+                        .clone()
                         .log_scale()
-                        .with_key_points(labelled)
-                        .with_light_points(light);
+                        .with_key_points(labelled.clone())
+                        .with_light_points(light.clone());
                     self.panel(&area, axis, panel, last, whole)?;
                 }
-                _ => {
+                None => {
                     let range = padded(bounds, 0.05, 1e-6, 0.0..1.0);
                     self.panel(&area, range, panel, last, whole)?;
                 }

@@ -10,7 +10,7 @@ use vavswarm_report::pareto::{self, Goal, Scatter, ScatterPoint, ScatterSeries};
 use vavswarm_report::sweep::{self, Sweep, SweepPanel, SweepPoint, SweepSeries};
 
 use super::beside::{self, Beside};
-use super::file::{OperatingPoint, PaperRow, Study, labels, show_value};
+use super::file::{OperatingPoint, PaperRow, Point, Study, labels, show_value};
 use super::task;
 use crate::compare::Spread;
 use crate::output::{thousands, write_json};
@@ -200,19 +200,37 @@ pub fn epochs_csv(table: &Table) -> String {
     out
 }
 
-/// The points' names in a legend: their ids without the `field=value` parts every point
-/// shares (`location=miami,plan=plan-b` is `location=miami` when every point is on plan B).
-/// A point left with nothing (the only one, or all alike) keeps its whole id.
-fn legend_names(ids: &[&str]) -> Vec<String> {
-    let shared =
-        |part: &str| ids.len() > 1 && ids.iter().all(|id| id.split(',').any(|p| p == part));
-    ids.iter()
-        .map(|id| {
-            let kept: Vec<&str> = id.split(',').filter(|p| !shared(p)).collect();
-            if kept.is_empty() {
-                (*id).to_string()
+/// The points' names in a legend: `label=value` of the fields whose values differ between
+/// the points (`location=miami` when every point is also on plan B), labelled as in their
+/// ids. A point with no such field (the only one, or all alike) keeps its whole id.
+fn legend_names(paths: &[String], points: &[Point]) -> Vec<String> {
+    let value = |p: &Point, path: &str| {
+        p.values
+            .iter()
+            .find(|(q, _)| q == path)
+            .map(|(_, v)| show_value(v))
+    };
+    let labels = labels(paths);
+    let varying: Vec<(&String, &String)> = paths
+        .iter()
+        .zip(&labels)
+        .filter(|(path, _)| {
+            points
+                .iter()
+                .any(|p| value(p, path) != value(&points[0], path))
+        })
+        .collect();
+    points
+        .iter()
+        .map(|p| {
+            let parts: Vec<String> = varying
+                .iter()
+                .filter_map(|(path, label)| Some(format!("{label}={}", value(p, path)?)))
+                .collect();
+            if parts.is_empty() {
+                p.id.clone()
             } else {
-                kept.join(",")
+                parts.join(",")
             }
         })
         .collect()
@@ -224,8 +242,7 @@ fn epochs_figure(study: &Study, table: &Table) -> Option<Sweep> {
     if study.epochs < 2 {
         return None;
     }
-    let ids: Vec<&str> = study.points.iter().map(|p| p.id.as_str()).collect();
-    let names = legend_names(&ids);
+    let names = legend_names(&study.paths, &study.points);
     let panel = |y_label: &str, get: fn(&EpochRow) -> &Stat| SweepPanel {
         y_label: y_label.into(),
         series: study
@@ -1056,15 +1073,65 @@ mod tests {
 
     #[test]
     fn legends_leave_out_what_every_point_shares() {
-        let ids = ["location=miami,plan=plan-b", "location=boston,plan=plan-b"];
-        assert_eq!(legend_names(&ids), ["location=miami", "location=boston"]);
+        use toml::Value;
+        // Points of (id, [(path, value)]), the paths in order of first use.
+        let legend = |points: &[(&str, &[(&str, Value)])]| {
+            let mut paths: Vec<String> = Vec::new();
+            for (path, _) in points.iter().flat_map(|(_, values)| values.iter()) {
+                if !paths.iter().any(|q| q == path) {
+                    paths.push((*path).to_string());
+                }
+            }
+            let points: Vec<Point> = points
+                .iter()
+                .map(|(id, values)| Point {
+                    id: (*id).into(),
+                    values: values
+                        .iter()
+                        .map(|(path, v)| ((*path).to_string(), v.clone()))
+                        .collect(),
+                    trained_in: "greenville".into(),
+                })
+                .collect();
+            legend_names(&paths, &points)
+        };
+        let s = |v: &str| Value::String(v.into());
+        let i = Value::Integer;
+        let (location, plan) = ("scenario.location", "scenario.plan");
         assert_eq!(
-            legend_names(&["eta_e=5,eta_t=1", "eta_e=5,eta_t=2", "eta_e=1,eta_t=1"]),
+            legend(&[
+                (
+                    "location=miami,plan=plan-b",
+                    &[(location, s("miami")), (plan, s("plan-b"))]
+                ),
+                (
+                    "location=boston,plan=plan-b",
+                    &[(location, s("boston")), (plan, s("plan-b"))]
+                ),
+            ]),
+            ["location=miami", "location=boston"]
+        );
+        let (e, t) = ("controller.reward.eta_e", "controller.reward.eta_t");
+        assert_eq!(
+            legend(&[
+                ("eta_e=5,eta_t=1", &[(e, i(5)), (t, i(1))]),
+                ("eta_e=5,eta_t=2", &[(e, i(5)), (t, i(2))]),
+                ("eta_e=1,eta_t=1", &[(e, i(1)), (t, i(1))]),
+            ]),
             ["eta_e=5,eta_t=1", "eta_e=5,eta_t=2", "eta_e=1,eta_t=1"]
         );
         // One point, or points alike but for nothing shown: the whole id.
-        assert_eq!(legend_names(&["plan=plan-b"]), ["plan=plan-b"]);
-        assert_eq!(legend_names(&["a=1,b=2", "a=1"]), ["b=2", "a=1"]);
+        assert_eq!(
+            legend(&[("plan=plan-b", &[(plan, s("plan-b"))])]),
+            ["plan=plan-b"]
+        );
+        assert_eq!(
+            legend(&[
+                ("a=1,b=2", &[("a", i(1)), ("b", i(2))]),
+                ("a=1", &[("a", i(1))])
+            ]),
+            ["b=2", "a=1"]
+        );
     }
 
     #[test]
