@@ -316,11 +316,13 @@ fn location_rows(
             });
         } else if !entry.spec.learns() {
             let dir = out.join(name);
-            let seconds = if train::finished(&dir) {
-                run_seconds(&dir)
-            } else {
-                train::launch(&with(entry), &dir, &args.run)?
-            };
+            if !train::finished(&dir) {
+                train::launch(&with(entry), &dir, &args.run)?;
+            }
+            // The plant's own recorded time, whether the run was made now or is reused: the
+            // launch's wall time also counts starting the processes, and would change the
+            // table between the call that ran it and every later one.
+            let seconds = run_seconds(&dir);
             let figures = RunFigures::read(&dir, Some(baseline_mj), seconds)?;
             train::draw_run_figures(scenario, &dir, args.run.week, name);
             rows.push(row(entry, 0, vec![figures], vec![seconds], vec![]));
