@@ -418,22 +418,27 @@ impl RunExtras {
         let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
         let (mut n, mut sum_f, mut max_f, mut min_f, mut sum_rh) =
             (0u64, 0.0, f64::NEG_INFINITY, f64::INFINITY, 0.0);
-        if let Ok(text) = std::fs::read_to_string(dir.join("steps.csv")) {
-            let mut lines = text.lines();
-            let head: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-            let col = |name: &str| head.iter().position(|h| *h == name);
-            if let (Some(t), Some(rh)) = (col("outdoor_c"), col("outdoor_rh")) {
-                for line in lines {
-                    let cells: Vec<&str> = line.split(',').collect();
-                    let get = |k: usize| cells.get(k).and_then(|c| c.parse::<f64>().ok());
-                    if let (Some(c), Some(h)) = (get(t), get(rh)) {
-                        let t_f = c * 9.0 / 5.0 + 32.0;
-                        n += 1;
-                        sum_f += t_f;
-                        max_f = max_f.max(t_f);
-                        min_f = min_f.min(t_f);
-                        sum_rh += h;
-                    }
+        // Only the two weather columns, found by name. A row whose weather is missing, does
+        // not parse or is not finite is left out of the means rather than failing the table.
+        #[derive(Deserialize)]
+        struct Weather {
+            #[serde(deserialize_with = "csv::invalid_option")]
+            outdoor_c: Option<f64>,
+            #[serde(deserialize_with = "csv::invalid_option")]
+            outdoor_rh: Option<f64>,
+        }
+        if let Ok(mut reader) = csv::Reader::from_path(dir.join("steps.csv")) {
+            for row in reader.deserialize::<Weather>().flatten() {
+                if let (Some(c), Some(h)) = (row.outdoor_c, row.outdoor_rh)
+                    && c.is_finite()
+                    && h.is_finite()
+                {
+                    let t_f = c * 9.0 / 5.0 + 32.0;
+                    n += 1;
+                    sum_f += t_f;
+                    max_f = max_f.max(t_f);
+                    min_f = min_f.min(t_f);
+                    sum_rh += h;
                 }
             }
         }
