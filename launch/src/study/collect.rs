@@ -111,6 +111,9 @@ pub struct Table {
     pub missing: Vec<Missing>,
     /// Each point's training over epochs (its training location), over seeds.
     pub over_epochs: Vec<EpochRow>,
+    /// How each point's training settled, for studies of [`SETTLING_EPOCHS`] or more.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub settling: Vec<Settling>,
     /// The study's operating points, each with the point chosen for it.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub operating_points: Vec<Chosen>,
@@ -172,6 +175,126 @@ fn over_epochs(study: &Study, out: &Path) -> Vec<EpochRow> {
         }
     }
     rows
+}
+
+/// The fewest epochs a study trains for its table to say how training settled: with fewer,
+/// the last half is too short to call settled.
+pub const SETTLING_EPOCHS: u32 = 10;
+/// How near a point's settled reward an epoch must be to count as there: 5 %, the
+/// comparison's convergence tolerance.
+const SETTLED_WITHIN: f64 = 0.05;
+
+/// How one point's training settled, from its epochs' means over seeds. Settled means the
+/// mean over the last half of the epochs; the paper's "reaches the same reward level" is the
+/// first epoch within 5 % of it, its "keeps fluctuating" the spread over the last half.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Settling {
+    pub point: String,
+    /// Seeds behind the epochs (the fewest over the epochs).
+    pub seeds: usize,
+    /// The last half: its first and last epoch.
+    pub from_epoch: u32,
+    pub to_epoch: u32,
+    /// Mean reward per step over the last half.
+    pub reward: f64,
+    /// The first epoch whose reward is within 5 % of `reward`.
+    pub reached_epoch: Option<u32>,
+    /// The first epoch from which every later epoch stays within 5 % of `reward`.
+    pub held_epoch: Option<u32>,
+    /// Standard deviation over the last half's epochs, of the reward as % of `reward`, and of
+    /// the saving and the time outside 71–74 °F in points.
+    pub reward_sd_pct: f64,
+    pub saving_pct: f64,
+    pub saving_sd: f64,
+    pub violation_pct: f64,
+    pub violation_sd: f64,
+}
+
+/// Mean and standard deviation (over n, the epochs themselves) of the finite values.
+fn mean_sd(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let v: Vec<f64> = values.filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
+}
+
+/// The settling of each point that trained [`SETTLING_EPOCHS`] epochs or more.
+fn settling(over_epochs: &[EpochRow], points: &[Point]) -> Vec<Settling> {
+    points
+        .iter()
+        .filter_map(|point| {
+            let epochs: Vec<&EpochRow> =
+                over_epochs.iter().filter(|r| r.point == point.id).collect();
+            let n = epochs.len();
+            if n < SETTLING_EPOCHS as usize {
+                return None;
+            }
+            let last = &epochs[n / 2..];
+            let (reward, reward_sd) = mean_sd(last.iter().map(|r| r.mean_reward.mean));
+            let (saving_pct, saving_sd) = mean_sd(last.iter().map(|r| r.saving_pct.mean));
+            let (violation_pct, violation_sd) = mean_sd(last.iter().map(|r| r.violation_pct.mean));
+            let near =
+                |r: &EpochRow| (r.mean_reward.mean - reward).abs() <= SETTLED_WITHIN * reward.abs();
+            let reached_epoch = epochs.iter().find(|r| near(r)).map(|r| r.epoch);
+            // After the last epoch outside the tolerance; none if the last epoch is outside.
+            let held_epoch = match epochs.iter().rposition(|r| !near(r)) {
+                None => Some(epochs[0].epoch),
+                Some(k) if k + 1 < n => Some(epochs[k + 1].epoch),
+                Some(_) => None,
+            };
+            Some(Settling {
+                point: point.id.clone(),
+                seeds: epochs.iter().map(|r| r.seeds).min().unwrap_or(0),
+                from_epoch: last[0].epoch,
+                to_epoch: epochs[n - 1].epoch,
+                reward,
+                reached_epoch,
+                held_epoch,
+                reward_sd_pct: 100.0 * reward_sd / reward.abs(),
+                saving_pct,
+                saving_sd,
+                violation_pct,
+                violation_sd,
+            })
+        })
+        .collect()
+}
+
+/// The settling table of the study's Markdown.
+fn settling_markdown(settling: &[Settling]) -> String {
+    let Some(first) = settling.first() else {
+        return String::new();
+    };
+    let mut t = format!(
+        "\nTraining over epochs (the runs under training, exploring; means over seeds): the \
+         settled figures are the means of epochs {}-{}, sd their standard deviation over those \
+         epochs; reached is the first epoch whose reward is within 5 % of the settled reward, \
+         held the first from which every later one is.\n\n\
+         | point | seeds | reward/step, settled | sd % | reached at epoch | held from epoch | saving %, settled | sd | outside 71-74 F %, settled | sd |\n\
+         |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        first.from_epoch, first.to_epoch
+    );
+    let epoch = |e: Option<u32>| e.map_or_else(|| "never".into(), |e| e.to_string());
+    for s in settling {
+        t.push_str(&format!(
+            "| {} | {} | {:.3} | {:.1} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
+            s.point,
+            s.seeds,
+            s.reward,
+            s.reward_sd_pct,
+            epoch(s.reached_epoch),
+            epoch(s.held_epoch),
+            s.saving_pct,
+            s.saving_sd,
+            s.violation_pct,
+            s.violation_sd
+        ));
+    }
+    t
 }
 
 /// `epochs.csv`: a row per point and epoch.
@@ -642,12 +765,14 @@ pub fn collect(study: &Study, out: &Path, beside: Option<&beside::Wanted>) -> Re
             });
         }
     }
+    let over_epochs = over_epochs(study, out);
     Ok(Table {
         name: study.name.clone(),
         epochs: study.epochs,
         seeds: study.seeds.clone(),
         paths: study.paths.clone(),
-        over_epochs: over_epochs(study, out),
+        settling: settling(&over_epochs, &study.points),
+        over_epochs,
         operating_points: choose(&study.operating_points, &rows),
         rows,
         missing,
@@ -765,6 +890,7 @@ pub fn markdown(table: &Table) -> String {
         }
         t.push_str(&format!("| {} |\n", cells.join(" | ")));
     }
+    t.push_str(&settling_markdown(&table.settling));
     if !table.operating_points.is_empty() {
         t.push_str("\nOperating points: the point nearest each comfort compliance ratio (CCR, 100 minus the time outside 71-74 F) where it trained.\n\n");
         t.push_str(&operating_markdown(table));
@@ -1060,9 +1186,76 @@ mod tests {
             rows,
             missing: vec![],
             over_epochs: vec![],
+            settling: vec![],
             operating_points: vec![],
             beside: None,
         }
+    }
+
+    /// A point's epochs of these rewards, each saving 20 % at 5 % outside 71-74 F but the
+    /// epochs in `off`, which save 10 % at 15 %.
+    fn epochs(point: &str, rewards: &[f64], off: &[u32]) -> Vec<EpochRow> {
+        (1..)
+            .zip(rewards)
+            .map(|(epoch, &reward)| {
+                let bad = off.contains(&epoch);
+                EpochRow {
+                    point: point.into(),
+                    epoch,
+                    seeds: 1,
+                    mean_reward: stat(reward),
+                    saving_pct: stat(if bad { 10.0 } else { 20.0 }),
+                    violation_pct: stat(if bad { 15.0 } else { 5.0 }),
+                    violation_relaxed_pct: stat(0.1),
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn settling_finds_when_training_reached_and_held_its_last_half() {
+        let point = |id: &str| Point {
+            id: id.into(),
+            values: Default::default(),
+            trained_in: "greenville".into(),
+        };
+        // Steady from epoch 4 at -10.
+        let mut steady = vec![-30.0, -20.0, -15.0];
+        steady.extend([-10.0; 9]);
+        // At -10 from epoch 2, but epoch 11 of 12 falls to -20 and epoch 12 is back.
+        let mut flicker = vec![-30.0];
+        flicker.extend([-10.0; 9]);
+        flicker.extend([-20.0, -10.0]);
+        // Still falling at the end: its last epoch is off its last half's mean.
+        let falling: Vec<f64> = (0..12).map(|k| -10.0 - 2.0 * f64::from(k)).collect();
+        let mut rows = epochs("steady", &steady, &[1]);
+        rows.extend(epochs("flicker", &flicker, &[11]));
+        rows.extend(epochs("falling", &falling, &[]));
+        rows.extend(epochs("short", &[-1.0; 9], &[]));
+        let points: Vec<Point> = ["steady", "flicker", "falling", "short"]
+            .into_iter()
+            .map(point)
+            .collect();
+        let s = settling(&rows, &points);
+        // Nine epochs are too few to call anything settled.
+        assert_eq!(s.len(), 3);
+        let (steady, flicker, falling) = (&s[0], &s[1], &s[2]);
+        assert_eq!((steady.from_epoch, steady.to_epoch), (7, 12));
+        assert_eq!(steady.reward, -10.0);
+        assert_eq!(steady.reward_sd_pct, 0.0);
+        assert_eq!(
+            (steady.reached_epoch, steady.held_epoch),
+            (Some(4), Some(4))
+        );
+        assert_eq!((steady.saving_pct, steady.saving_sd), (20.0, 0.0));
+        // Epochs 7-12 hold -10 five times and -20 once: mean -11.67, beyond 5 % of which
+        // -10 lies, so every epoch misses but the near ones; the spread shows the flicker.
+        assert!((flicker.reward + 70.0 / 6.0).abs() < 1e-9);
+        assert!(flicker.reward_sd_pct > 30.0, "{flicker:?}");
+        assert_eq!((flicker.reached_epoch, flicker.held_epoch), (None, None));
+        assert!(flicker.saving_sd > 3.0 && flicker.violation_sd > 3.0);
+        // -22 .. -32 over epochs 7-12, mean -27: within 5 % are -26 and -28 (epochs 9, 10).
+        assert_eq!((falling.reached_epoch, falling.held_epoch), (Some(9), None));
     }
 
     fn wanted(ccr_pct: f64) -> OperatingPoint {
