@@ -193,8 +193,20 @@ fn log_ticks(range: &std::ops::Range<f64>) -> (Vec<f64>, Vec<f64>) {
     (labelled, light)
 }
 
-/// A parameter whose largest value is at least this many times its smallest (all above 0)
-/// is drawn on a logarithmic axis.
+/// Whether the distinct finite values are three or more at one step from each other.
+fn evenly_spaced(xs: impl Iterator<Item = f64>) -> bool {
+    let mut v: Vec<f64> = xs.filter(|x| x.is_finite()).collect();
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    let gaps: Vec<f64> = v.windows(2).map(|w| w[1] - w[0]).collect();
+    gaps.len() >= 2
+        && gaps
+            .iter()
+            .all(|g| (g - gaps[0]).abs() <= 1e-9 * gaps[0].abs().max(1.0))
+}
+
+/// A parameter whose largest value is at least this many times its smallest (all above 0),
+/// and whose values are not evenly spaced, is drawn on a logarithmic axis.
 const LOG_SPAN: f64 = 20.0;
 /// The log axis's margin beyond the first and last value, as a factor.
 const LOG_PAD: f64 = 1.15;
@@ -217,11 +229,15 @@ impl Figure for Plot<'_> {
             .map(|p| p.x);
         let bounds = finite_bounds(xs.clone());
         // Whole-number parameters (epochs, seeds, η = 1, 2, 5) get no ticks between them.
-        let whole = xs.filter(|x| x.is_finite()).all(|x| x.fract() == 0.0);
+        let whole = xs
+            .clone()
+            .filter(|x| x.is_finite())
+            .all(|x| x.fract() == 0.0);
         // A parameter whose values span 20 times or more (η_T = 1 ... 100) on a log axis, so
         // that its small values do not crowd one edge: its range and ticks, for every panel.
+        // Evenly spaced values (epochs 1 ... 40) crowd no edge and stay linear.
         let log = bounds
-            .filter(|(lo, hi)| *lo > 0.0 && hi / lo >= LOG_SPAN)
+            .filter(|(lo, hi)| *lo > 0.0 && hi / lo >= LOG_SPAN && !evenly_spaced(xs))
             .map(|(lo, hi)| {
                 let range = (lo / LOG_PAD)..(hi * LOG_PAD);
                 let ticks = log_ticks(&range);

@@ -475,7 +475,7 @@ fn sweep_over_decades_is_logarithmic() {
     .unwrap();
     let svg = std::fs::read_to_string(&w.svg).unwrap();
     let labels = |svg: &str| -> Vec<String> {
-        ["2", "5", "20", "50", "60", "80"]
+        ["2", "5", "20", "30", "50", "60", "80"]
             .iter()
             .filter(|t| svg.contains(&format!(">\n{t}\n</text>")))
             .map(|t| t.to_string())
@@ -490,6 +490,11 @@ fn sweep_over_decades_is_logarithmic() {
         !log.contains(&"60".into()) && !log.contains(&"80".into()),
         "{log:?}"
     );
+    // Epochs 1 to 40 span more than 20 times but are evenly spaced: linear, 30 labelled.
+    let epochs: Vec<f64> = (1..=40).map(f64::from).collect();
+    let w = sweep::draw(&out.dir, "sweep-epochs", &scan(&epochs)).unwrap();
+    let even = labels(&std::fs::read_to_string(&w.svg).unwrap());
+    assert!(even.contains(&"30".into()), "{even:?}");
     // The same scan from 10 to 100 spans one decade: linear, 60 and 80 labelled.
     let w = sweep::draw(&out.dir, "sweep-lin", &scan(&[10.0, 30.0, 100.0])).unwrap();
     let lin = labels(&std::fs::read_to_string(&w.svg).unwrap());
