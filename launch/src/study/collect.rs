@@ -266,24 +266,25 @@ fn settling(over_epochs: &[EpochRow], points: &[Point]) -> Vec<Settling> {
 
 /// The settling table of the study's Markdown.
 fn settling_markdown(settling: &[Settling]) -> String {
-    let Some(first) = settling.first() else {
+    if settling.is_empty() {
         return String::new();
-    };
-    let mut t = format!(
+    }
+    let mut t = String::from(
         "\nTraining over epochs (the runs under training, exploring; means over seeds): the \
-         settled figures are the means of epochs {}-{}, sd their standard deviation over those \
-         epochs; reached is the first epoch whose reward is within 5 % of the settled reward, \
-         held the first from which every later one is.\n\n\
-         | point | seeds | reward/step, settled | sd % | reached at epoch | held from epoch | saving %, settled | sd | outside 71-74 F %, settled | sd |\n\
-         |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
-        first.from_epoch, first.to_epoch
+         settled figures are the means over the last half of each point's epochs, sd their \
+         standard deviation over those epochs; reached is the first epoch whose reward is \
+         within 5 % of the settled reward, held the first from which every later one is.\n\n\
+         | point | seeds | settled over epochs | reward/step, settled | sd % | reached at epoch | held from epoch | saving %, settled | sd | outside 71-74 F %, settled | sd |\n\
+         |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     let epoch = |e: Option<u32>| e.map_or_else(|| "never".into(), |e| e.to_string());
     for s in settling {
         t.push_str(&format!(
-            "| {} | {} | {:.3} | {:.1} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
+            "| {} | {} | {}-{} | {:.3} | {:.1} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
             s.point,
             s.seeds,
+            s.from_epoch,
+            s.to_epoch,
             s.reward,
             s.reward_sd_pct,
             epoch(s.reached_epoch),
