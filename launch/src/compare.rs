@@ -139,6 +139,9 @@ pub struct Row {
     pub runs: Vec<RunFigures>,
 }
 
+/// How near a reward must be to the one training converges to, as a share of it: 5 %.
+pub(crate) const CONVERGED_WITHIN: f64 = 0.05;
+
 /// The first epoch whose mean reward is within 5 % of the last epoch's, and the training
 /// minutes up to it.
 fn convergence_minutes(history: &[RunFigures]) -> f64 {
@@ -149,7 +152,7 @@ fn convergence_minutes(history: &[RunFigures]) -> f64 {
     let mut minutes = 0.0;
     for epoch in history {
         minutes += epoch.seconds / 60.0;
-        if (epoch.mean_reward - target).abs() <= 0.05 * target.abs() {
+        if (epoch.mean_reward - target).abs() <= CONVERGED_WITHIN * target.abs() {
             return minutes;
         }
     }

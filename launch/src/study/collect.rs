@@ -12,7 +12,7 @@ use vavswarm_report::sweep::{self, Sweep, SweepPanel, SweepPoint, SweepSeries};
 use super::beside::{self, Beside};
 use super::file::{OperatingPoint, PaperRow, Point, Study, labels, show_value};
 use super::task;
-use crate::compare::Spread;
+use crate::compare::{CONVERGED_WITHIN, Spread};
 use crate::output::{thousands, write_json};
 
 /// A figure over seeds.
@@ -180,9 +180,6 @@ fn over_epochs(study: &Study, out: &Path) -> Vec<EpochRow> {
 /// The fewest epochs a study trains for its table to say how training settled: with fewer,
 /// the last half is too short to call settled.
 pub const SETTLING_EPOCHS: u32 = 10;
-/// How near a point's settled reward an epoch must be to count as there: 5 %, the
-/// comparison's convergence tolerance.
-const SETTLED_WITHIN: f64 = 0.05;
 
 /// How one point's training settled, from its epochs' means over seeds. Settled means the
 /// mean over the last half of the epochs; the paper's "reaches the same reward level" is the
@@ -237,14 +234,15 @@ fn settling(over_epochs: &[EpochRow], points: &[Point]) -> Vec<Settling> {
             let (reward, reward_sd) = mean_sd(last.iter().map(|r| r.mean_reward.mean));
             let (saving_pct, saving_sd) = mean_sd(last.iter().map(|r| r.saving_pct.mean));
             let (violation_pct, violation_sd) = mean_sd(last.iter().map(|r| r.violation_pct.mean));
-            let near =
-                |r: &EpochRow| (r.mean_reward.mean - reward).abs() <= SETTLED_WITHIN * reward.abs();
+            // The comparison's convergence tolerance, against the last half's mean.
+            let near = |r: &EpochRow| {
+                (r.mean_reward.mean - reward).abs() <= CONVERGED_WITHIN * reward.abs()
+            };
             let reached_epoch = epochs.iter().find(|r| near(r)).map(|r| r.epoch);
             // After the last epoch outside the tolerance; none if the last epoch is outside.
             let held_epoch = match epochs.iter().rposition(|r| !near(r)) {
                 None => Some(epochs[0].epoch),
-                Some(k) if k + 1 < n => Some(epochs[k + 1].epoch),
-                Some(_) => None,
+                Some(k) => epochs.get(k + 1).map(|r| r.epoch),
             };
             Some(Settling {
                 point: point.id.clone(),
@@ -1249,8 +1247,8 @@ mod tests {
             (Some(4), Some(4))
         );
         assert_eq!((steady.saving_pct, steady.saving_sd), (20.0, 0.0));
-        // Epochs 7-12 hold -10 five times and -20 once: mean -11.67, beyond 5 % of which
-        // -10 lies, so every epoch misses but the near ones; the spread shows the flicker.
+        // Epochs 7-12 hold -10 five times and -20 once: mean -11.67, and -10 lies 1.67 off,
+        // beyond 5 % (0.58), so no epoch reaches it; the spread shows the flicker.
         assert!((flicker.reward + 70.0 / 6.0).abs() < 1e-9);
         assert!(flicker.reward_sd_pct > 30.0, "{flicker:?}");
         assert_eq!((flicker.reached_epoch, flicker.held_epoch), (None, None));
