@@ -297,16 +297,23 @@ fn settling_markdown(settling: &[Settling]) -> String {
 }
 
 /// `epochs.csv`: a row per point and epoch.
-pub fn epochs_csv(table: &Table) -> String {
-    let mut out = String::from(
-        "point,epoch,seeds,mean_reward,mean_reward_half_range,saving_pct,saving_pct_half_range,violation_pct,violation_pct_half_range,violation_relaxed_pct,violation_relaxed_pct_half_range\n",
-    );
+pub fn epochs_csv(table: &Table) -> Result<String> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record([
+        "point",
+        "epoch",
+        "seeds",
+        "mean_reward",
+        "mean_reward_half_range",
+        "saving_pct",
+        "saving_pct_half_range",
+        "violation_pct",
+        "violation_pct_half_range",
+        "violation_relaxed_pct",
+        "violation_relaxed_pct_half_range",
+    ])?;
     for r in &table.over_epochs {
-        let mut cells = vec![
-            csv_field(&r.point),
-            r.epoch.to_string(),
-            r.seeds.to_string(),
-        ];
+        let mut cells = vec![r.point.clone(), r.epoch.to_string(), r.seeds.to_string()];
         for s in [
             &r.mean_reward,
             &r.saving_pct,
@@ -316,10 +323,15 @@ pub fn epochs_csv(table: &Table) -> String {
             cells.push(csv_number(s.mean));
             cells.push(csv_number(s.half_range));
         }
-        out.push_str(&cells.join(","));
-        out.push('\n');
+        w.write_record(&cells)?;
     }
-    out
+    csv_text(w)
+}
+
+/// The text a `csv::Writer` into memory wrote.
+fn csv_text(w: csv::Writer<Vec<u8>>) -> Result<String> {
+    let bytes = w.into_inner().context("cannot finish a CSV table")?;
+    String::from_utf8(bytes).context("a CSV table is not UTF-8")
 }
 
 /// The points' names in a legend: `label=value` of the fields whose values differ between
@@ -900,15 +912,7 @@ pub fn markdown(table: &Table) -> String {
     t
 }
 
-/// A CSV field, quoted when it holds a comma, a quote or a line break.
-fn csv_field(text: &str) -> String {
-    if text.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", text.replace('"', "\"\""))
-    } else {
-        text.to_string()
-    }
-}
-
+/// A number's CSV cell; empty when it is not a number.
 fn csv_number(v: f64) -> String {
     if v.is_finite() {
         format!("{v}")
@@ -919,7 +923,7 @@ fn csv_number(v: f64) -> String {
 
 /// The CSV table: a column per field the points set, then mean and half range of each
 /// figure, then the paper's.
-pub fn csv(table: &Table) -> String {
+pub fn csv(table: &Table) -> Result<String> {
     let paper = paper_metrics(table);
     let labels = has_paper_labels(table);
     let mut head: Vec<String> = vec!["point".into()];
@@ -935,18 +939,14 @@ pub fn csv(table: &Table) -> String {
     for &m in &paper {
         head.push(format!("paper_{}", METRICS[m].1));
     }
-    let mut out = head
-        .iter()
-        .map(|h| csv_field(h))
-        .collect::<Vec<_>>()
-        .join(",");
-    out.push('\n');
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(&head)?;
     for r in &table.rows {
-        let mut cells = vec![csv_field(&r.point)];
+        let mut cells = vec![r.point.clone()];
         for path in &table.paths {
-            cells.push(csv_field(r.shown.get(path).map_or("", String::as_str)));
+            cells.push(r.shown.get(path).cloned().unwrap_or_default());
         }
-        cells.push(csv_field(&r.location));
+        cells.push(r.location.clone());
         cells.push(r.trained.to_string());
         cells.push(r.seeds.len().to_string());
         for metric in &METRICS {
@@ -955,12 +955,12 @@ pub fn csv(table: &Table) -> String {
             cells.push(csv_number(s.half_range));
         }
         if labels {
-            cells.push(csv_field(
+            cells.push(
                 r.paper
                     .as_ref()
-                    .and_then(|p| p.label.as_deref())
-                    .unwrap_or(""),
-            ));
+                    .and_then(|p| p.label.clone())
+                    .unwrap_or_default(),
+            );
         }
         for &m in &paper {
             cells.push(
@@ -971,10 +971,9 @@ pub fn csv(table: &Table) -> String {
                     .unwrap_or_default(),
             );
         }
-        out.push_str(&cells.join(","));
-        out.push('\n');
+        w.write_record(&cells)?;
     }
-    out
+    csv_text(w)
 }
 
 /// Writes the tables and figures into `out`; returns the Markdown table.
@@ -985,9 +984,9 @@ pub fn write(study: &Study, table: &Table, out: &Path) -> Result<String> {
     };
     let md = markdown(table);
     write_text("study.md", &md)?;
-    write_text("study.csv", &csv(table))?;
+    write_text("study.csv", &csv(table)?)?;
     write_json(&out.join("study.json"), table)?;
-    write_text("epochs.csv", &epochs_csv(table))?;
+    write_text("epochs.csv", &epochs_csv(table)?)?;
     draw_figures(study, table, &out.join("figures"));
     Ok(md)
 }
@@ -1424,7 +1423,7 @@ mod tests {
         let t = table;
         let md = markdown(&t(rows.clone()));
         assert!(!md.contains("HVAC MJ"), "{md}");
-        let csv_text = csv(&t(rows.clone()));
+        let csv_text = csv(&t(rows.clone())).unwrap();
         assert!(
             csv_text.contains(",hvac_mj,hvac_mj_half_range,"),
             "{csv_text}"
@@ -1450,6 +1449,24 @@ mod tests {
         let md = markdown(&t(rows));
         assert!(md.contains("| HVAC MJ | HVAC MJ (paper) |"), "{md}");
         assert!(md.contains("| 100,000 | 128,683 |"), "{md}");
+    }
+
+    #[test]
+    fn the_csv_table_quotes_what_needs_it_and_reads_back() {
+        let mut r = row("label=\"a, b\"", 1.0, true);
+        r.saving_pct = stat(f64::NAN);
+        let text = csv(&table(vec![r])).unwrap();
+        let mut reader = csv::Reader::from_reader(text.as_bytes());
+        let head = reader.headers().unwrap().clone();
+        let rows: Vec<csv::StringRecord> = reader.records().map(Result::unwrap).collect();
+        assert_eq!(rows.len(), 1, "{text}");
+        assert_eq!(rows[0].len(), head.len(), "{text}");
+        assert_eq!(&rows[0][0], "label=\"a, b\"", "{text}");
+        let saving = head.iter().position(|h| h == "saving_pct").unwrap();
+        // Not a number: an empty cell, never "NaN".
+        assert_eq!(&rows[0][saving], "", "{text}");
+        let violation = head.iter().position(|h| h == "violation_pct").unwrap();
+        assert_eq!(rows[0][violation].parse::<f64>().unwrap(), 1.0, "{text}");
     }
 
     #[test]
