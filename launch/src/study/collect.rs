@@ -183,7 +183,8 @@ pub const SETTLING_EPOCHS: u32 = 10;
 
 /// How one point's training settled, from its epochs' means over seeds. Settled means the
 /// mean over the last half of the epochs; the paper's "reaches the same reward level" is the
-/// first epoch within 5 % of it, its "keeps fluctuating" the spread over the last half.
+/// first epoch within 5 % of it, its "keeps fluctuating" the spread over the last half and
+/// whether that half still drifts.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Settling {
     pub point: String,
@@ -201,6 +202,10 @@ pub struct Settling {
     /// Standard deviation over the last half's epochs, of the reward as % of `reward`, and of
     /// the saving and the time outside 71–74 °F in points.
     pub reward_sd_pct: f64,
+    /// The last half's second half against its first: the change of their mean rewards as %
+    /// of `reward`, positive when the reward still rises. Noise around a level leaves it
+    /// near 0 whatever `reward_sd_pct` is; a reward still climbing or falling does not.
+    pub reward_drift_pct: f64,
     pub saving_pct: f64,
     pub saving_sd: f64,
     pub violation_pct: f64,
@@ -232,6 +237,9 @@ fn settling(over_epochs: &[EpochRow], points: &[Point]) -> Vec<Settling> {
             }
             let last = &epochs[n / 2..];
             let (reward, reward_sd) = mean_sd(last.iter().map(|r| r.mean_reward.mean));
+            let (earlier, later) = last.split_at(last.len() / 2);
+            let (earlier, _) = mean_sd(earlier.iter().map(|r| r.mean_reward.mean));
+            let (later, _) = mean_sd(later.iter().map(|r| r.mean_reward.mean));
             let (saving_pct, saving_sd) = mean_sd(last.iter().map(|r| r.saving_pct.mean));
             let (violation_pct, violation_sd) = mean_sd(last.iter().map(|r| r.violation_pct.mean));
             // The comparison's convergence tolerance, against the last half's mean.
@@ -253,6 +261,7 @@ fn settling(over_epochs: &[EpochRow], points: &[Point]) -> Vec<Settling> {
                 reached_epoch,
                 held_epoch,
                 reward_sd_pct: 100.0 * reward_sd / reward.abs(),
+                reward_drift_pct: 100.0 * (later - earlier) / reward.abs(),
                 saving_pct,
                 saving_sd,
                 violation_pct,
@@ -271,20 +280,23 @@ fn settling_markdown(settling: &[Settling]) -> String {
         "\nTraining over epochs (the runs under training, exploring; means over seeds): the \
          settled figures are the means over the last half of each point's epochs, sd their \
          standard deviation over those epochs; reached is the first epoch whose reward is \
-         within 5 % of the settled reward, held the first from which every later one is.\n\n\
-         | point | seeds | settled over epochs | reward/step, settled | sd % | reached at epoch | held from epoch | saving %, settled | sd | outside 71-74 F %, settled | sd |\n\
-         |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+         within 5 % of the settled reward, held the first from which every later one is; \
+         drift is the change of the mean reward from the first to the second half of those \
+         epochs, as % of the settled reward (positive: still rising).\n\n\
+         | point | seeds | settled over epochs | reward/step, settled | sd % | drift % | reached at epoch | held from epoch | saving %, settled | sd | outside 71-74 F %, settled | sd |\n\
+         |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     let epoch = |e: Option<u32>| e.map_or_else(|| "never".into(), |e| e.to_string());
     for s in settling {
         t.push_str(&format!(
-            "| {} | {} | {}-{} | {:.3} | {:.1} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
+            "| {} | {} | {}-{} | {:.3} | {:.1} | {:+.1} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
             s.point,
             s.seeds,
             s.from_epoch,
             s.to_epoch,
             s.reward,
             s.reward_sd_pct,
+            s.reward_drift_pct,
             epoch(s.reached_epoch),
             epoch(s.held_epoch),
             s.saving_pct,
@@ -1240,7 +1252,7 @@ mod tests {
         let (steady, flicker, falling) = (&s[0], &s[1], &s[2]);
         assert_eq!((steady.from_epoch, steady.to_epoch), (7, 12));
         assert_eq!(steady.reward, -10.0);
-        assert_eq!(steady.reward_sd_pct, 0.0);
+        assert_eq!((steady.reward_sd_pct, steady.reward_drift_pct), (0.0, 0.0));
         assert_eq!(
             (steady.reached_epoch, steady.held_epoch),
             (Some(4), Some(4))
@@ -1254,6 +1266,11 @@ mod tests {
         assert!(flicker.saving_sd > 3.0 && flicker.violation_sd > 3.0);
         // -22 .. -32 over epochs 7-12, mean -27: within 5 % are -26 and -28 (epochs 9, 10).
         assert_eq!((falling.reached_epoch, falling.held_epoch), (Some(9), None));
+        // Epochs 10-12 average -30 against 7-9's -24: 6 of the settled 27 lower, still falling.
+        assert!(
+            (falling.reward_drift_pct + 600.0 / 27.0).abs() < 1e-9,
+            "{falling:?}"
+        );
     }
 
     fn wanted(ccr_pct: f64) -> OperatingPoint {
