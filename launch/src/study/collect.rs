@@ -236,10 +236,10 @@ fn settling(over_epochs: &[EpochRow], points: &[Point]) -> Vec<Settling> {
                 return None;
             }
             let last = &epochs[n / 2..];
-            let (reward, reward_sd) = mean_sd(last.iter().map(|r| r.mean_reward.mean));
-            let (earlier, later) = last.split_at(last.len() / 2);
-            let (earlier, _) = mean_sd(earlier.iter().map(|r| r.mean_reward.mean));
-            let (later, _) = mean_sd(later.iter().map(|r| r.mean_reward.mean));
+            let rewards: Vec<f64> = last.iter().map(|r| r.mean_reward.mean).collect();
+            let (reward, reward_sd) = mean_sd(rewards.iter().copied());
+            let (earlier, later) = rewards.split_at(rewards.len() / 2);
+            let drift = mean_sd(later.iter().copied()).0 - mean_sd(earlier.iter().copied()).0;
             let (saving_pct, saving_sd) = mean_sd(last.iter().map(|r| r.saving_pct.mean));
             let (violation_pct, violation_sd) = mean_sd(last.iter().map(|r| r.violation_pct.mean));
             // The comparison's convergence tolerance, against the last half's mean.
@@ -261,7 +261,7 @@ fn settling(over_epochs: &[EpochRow], points: &[Point]) -> Vec<Settling> {
                 reached_epoch,
                 held_epoch,
                 reward_sd_pct: 100.0 * reward_sd / reward.abs(),
-                reward_drift_pct: 100.0 * (later - earlier) / reward.abs(),
+                reward_drift_pct: 100.0 * drift / reward.abs(),
                 saving_pct,
                 saving_sd,
                 violation_pct,
@@ -276,15 +276,16 @@ fn settling_markdown(settling: &[Settling]) -> String {
     if settling.is_empty() {
         return String::new();
     }
-    let mut t = String::from(
+    let mut t = format!(
         "\nTraining over epochs (the runs under training, exploring; means over seeds): the \
          settled figures are the means over the last half of each point's epochs, sd their \
          standard deviation over those epochs; reached is the first epoch whose reward is \
-         within 5 % of the settled reward, held the first from which every later one is; \
+         within {:.0} % of the settled reward, held the first from which every later one is; \
          drift is the change of the mean reward from the first to the second half of those \
          epochs, as % of the settled reward (positive: still rising).\n\n\
          | point | seeds | settled over epochs | reward/step, settled | sd % | drift % | reached at epoch | held from epoch | saving %, settled | sd | outside 71-74 F %, settled | sd |\n\
          |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        100.0 * CONVERGED_WITHIN
     );
     let epoch = |e: Option<u32>| e.map_or_else(|| "never".into(), |e| e.to_string());
     for s in settling {
