@@ -1,6 +1,6 @@
 //! Figures over one parameter: a panel per figure (saving, violation, signal changes, ...),
-//! a line per series (e.g. per value of the study's other parameters), error bars for the
-//! spread over seeds.
+//! a line per series (e.g. per value of the study's other parameters), the spread over seeds
+//! as error bars at each value or, over many close values such as epochs, as a shaded band.
 
 use std::path::Path;
 
@@ -19,8 +19,19 @@ use crate::{Result, Written};
 pub struct SweepPoint {
     pub x: f64,
     pub y: f64,
-    /// Half-height of the error bar (e.g. half the range over seeds).
+    /// Half-height of the error bar or band (e.g. half the range over seeds).
     pub spread: Option<f64>,
+}
+
+/// How the points' spread is drawn.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum SpreadStyle {
+    /// An error bar at each point: for a few values of a parameter.
+    #[default]
+    Bars,
+    /// A shaded band between the lines y − spread and y + spread: for many close values
+    /// (epochs), where forty bars would hide the line.
+    Band,
 }
 
 /// One line of a panel. Series of the same name share a colour across panels.
@@ -43,6 +54,7 @@ pub struct Sweep {
     pub title: String,
     pub x_label: String,
     pub panels: Vec<SweepPanel>,
+    pub spread: SpreadStyle,
 }
 
 const WIDTH: u32 = 1200;
@@ -155,12 +167,30 @@ impl Plot<'_> {
             let color = self.color(&s.name);
             let mut pts = s.points.clone();
             pts.sort_by(|a, b| a.x.total_cmp(&b.x));
+            let spread = |p: &SweepPoint| p.spread.unwrap_or(0.0);
+            let finite = |p: &SweepPoint| p.x.is_finite() && p.y.is_finite();
+            if self.figure.spread == SpreadStyle::Band {
+                // A polygon per run of finite points: along its tops, then back along its
+                // bottoms. A point without a spread (one seed there) pinches it to the line.
+                for run in pts.split(|p| !finite(p)) {
+                    if run.len() < 2 || run.iter().all(|p| spread(p) == 0.0) {
+                        continue;
+                    }
+                    let outline = run
+                        .iter()
+                        .map(|p| (p.x, p.y + spread(p)))
+                        .chain(run.iter().rev().map(|p| (p.x, p.y - spread(p))))
+                        .collect::<Vec<_>>();
+                    chart.draw_series([Polygon::new(outline, color.mix(0.22).filled())])?;
+                }
+            }
             for run in finite_runs(pts.iter().map(|p| (p.x, p.y))) {
                 chart.draw_series(LineSeries::new(run.clone(), color.stroke_width(2)))?;
                 chart.draw_series(run.into_iter().map(|p| Circle::new(p, 4, color.filled())))?;
             }
-            for p in pts.iter().filter(|p| p.x.is_finite() && p.y.is_finite()) {
-                if let Some(d) = p.spread.filter(|d| *d > 0.0) {
+            if self.figure.spread == SpreadStyle::Bars {
+                for p in pts.iter().filter(|p| finite(p) && spread(p) > 0.0) {
+                    let d = spread(p);
                     chart.draw_series([PathElement::new(
                         vec![(p.x, p.y - d), (p.x, p.y + d)],
                         color.mix(0.7).stroke_width(2),

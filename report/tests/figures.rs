@@ -9,7 +9,7 @@ use vavswarm_plant::model::FloorPlan;
 use vavswarm_report::compare::{self, CompareRow};
 use vavswarm_report::epochs::{self, EpochPoint};
 use vavswarm_report::pareto::{self, Goal, Scatter, ScatterPoint, ScatterSeries};
-use vavswarm_report::sweep::{self, Sweep, SweepPanel, SweepPoint, SweepSeries};
+use vavswarm_report::sweep::{self, SpreadStyle, Sweep, SweepPanel, SweepPoint, SweepSeries};
 use vavswarm_report::week::{self, WeekSeries};
 use vavswarm_report::{ReportError, Written, floor, mean_temperatures};
 
@@ -401,6 +401,7 @@ fn sweep_example() -> Sweep {
             panel("Outside 71–74 °F (%)", &|s, t| 3.0 + 0.3 * s + 0.2 * t),
             panel("Signal changes", &|s, t| 4000.0 / (1.0 + s) + 10.0 * t),
         ],
+        spread: SpreadStyle::Bars,
     }
 }
 
@@ -444,6 +445,51 @@ fn sweep_figure() {
     check(&w, (1200, 60 + 230 + 40), &["Saving (%)"]);
 }
 
+/// Over seeds, a band is one shaded polygon per line (split where a value is missing) in
+/// place of an error bar at each point.
+#[test]
+fn sweep_spread_as_bars_or_band() {
+    let out = out();
+    let count = |w: &Written, tag: &str| {
+        std::fs::read_to_string(&w.svg)
+            .unwrap()
+            .matches(&format!("<{tag} "))
+            .count()
+    };
+    let bars = sweep::draw(&out.dir, "sweep-bars", &sweep_example()).unwrap();
+    let band = sweep::draw(
+        &out.dir,
+        "sweep-band",
+        &Sweep {
+            spread: SpreadStyle::Band,
+            ..sweep_example()
+        },
+    )
+    .unwrap();
+    check(&band, (1200, 60 + 3 * 230 + 40), &["Signal smoothness"]);
+    // Three panels, two lines each, seven points a line, every point with a spread.
+    assert_eq!(
+        count(&bars, "polyline") - count(&band, "polyline"),
+        3 * 2 * 7
+    );
+    assert_eq!(count(&band, "polygon") - count(&bars, "polygon"), 3 * 2);
+    // A missing value splits its line's band in two; a line without spread has none.
+    let banded = || Sweep {
+        spread: SpreadStyle::Band,
+        ..sweep_example()
+    };
+    let mut s = banded();
+    s.panels[0].series[0].points[3].y = f64::NAN;
+    let split = sweep::draw(&out.dir, "sweep-band-split", &s).unwrap();
+    assert_eq!(count(&split, "polygon"), count(&band, "polygon") + 1);
+    let mut s = banded();
+    for p in &mut s.panels[1].series[1].points {
+        p.spread = None;
+    }
+    let one_seed = sweep::draw(&out.dir, "sweep-band-one-seed", &s).unwrap();
+    assert_eq!(count(&one_seed, "polygon"), count(&band, "polygon") - 1);
+}
+
 /// A parameter over two decades (an η_T scan from 1 to 100) goes on a log axis: its ticks
 /// include 2 and 5 near the left, which a linear axis of 0-100 would not label.
 #[test]
@@ -466,6 +512,7 @@ fn sweep_over_decades_is_logarithmic() {
                     .collect(),
             }],
         }],
+        spread: SpreadStyle::Bars,
     };
     let w = sweep::draw(
         &out.dir,

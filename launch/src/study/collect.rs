@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use vavswarm_report::pareto::{self, Goal, Scatter, ScatterPoint, ScatterSeries};
-use vavswarm_report::sweep::{self, Sweep, SweepPanel, SweepPoint, SweepSeries};
+use vavswarm_report::sweep::{self, SpreadStyle, Sweep, SweepPanel, SweepPoint, SweepSeries};
 
 use super::beside::{self, Beside};
 use super::file::{OperatingPoint, PaperRow, Point, Study, labels, show_value};
@@ -128,7 +128,11 @@ pub struct Table {
 pub struct EpochRow {
     pub point: String,
     pub epoch: u32,
+    /// The seeds that trained this epoch.
     pub seeds: usize,
+    /// The seed of each of the figures' values: every seed that has trained, one that has
+    /// not trained this far yet with a value that is not a number.
+    pub seed_order: Vec<u64>,
     pub mean_reward: Stat,
     pub saving_pct: Stat,
     pub violation_pct: Stat,
@@ -148,25 +152,31 @@ struct EpochFigures {
 fn over_epochs(study: &Study, out: &Path) -> Vec<EpochRow> {
     let mut rows = Vec::new();
     for (p, point) in study.points.iter().enumerate() {
-        let histories: Vec<Vec<EpochFigures>> = study
+        let (seed_order, histories): (Vec<u64>, Vec<Vec<EpochFigures>>) = study
             .tasks
             .iter()
             .filter(|t| t.point == p)
             .filter_map(|t| {
                 let path = study.task_dir(out, t).join("train").join("epochs.json");
-                serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
+                let history = serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()?;
+                Some((t.seed, history))
             })
-            .collect();
+            .unzip();
         let longest = histories.iter().map(Vec::len).max().unwrap_or(0);
         for k in 0..longest {
-            let at: Vec<&EpochFigures> = histories.iter().filter_map(|h| h.get(k)).collect();
+            let at: Vec<Option<&EpochFigures>> = histories.iter().map(|h| h.get(k)).collect();
             let stat = |f: fn(&EpochFigures) -> Option<f64>| {
-                Stat::of(at.iter().map(|e| f(e).unwrap_or(f64::NAN)).collect())
+                Stat::of(
+                    at.iter()
+                        .map(|e| e.and_then(f).unwrap_or(f64::NAN))
+                        .collect(),
+                )
             };
             rows.push(EpochRow {
                 point: point.id.clone(),
                 epoch: k as u32 + 1,
-                seeds: at.len(),
+                seeds: at.iter().flatten().count(),
+                seed_order: seed_order.clone(),
                 mean_reward: stat(|e| e.mean_reward),
                 saving_pct: stat(|e| e.saving_pct),
                 violation_pct: stat(|e| e.temperature_violation_pct),
@@ -184,7 +194,8 @@ pub const SETTLING_EPOCHS: u32 = 10;
 /// How one point's training settled, from its epochs' means over seeds. Settled means the
 /// mean over the last half of the epochs; the paper's "reaches the same reward level" is the
 /// first epoch within 5 % of it, its "keeps fluctuating" the spread over the last half and
-/// whether that half still drifts.
+/// whether that half still drifts. The mean over seeds is smoother than any one seed, so
+/// each seed's own epochs are settled too, against its own level.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Settling {
     pub point: String,
@@ -193,23 +204,72 @@ pub struct Settling {
     /// The last half: its first and last epoch.
     pub from_epoch: u32,
     pub to_epoch: u32,
+    /// The reward over seeds: its level, when the epochs reached and held it.
+    #[serde(flatten)]
+    pub level: Level,
+    /// The last half's mean and standard deviation over its epochs, of the saving and the
+    /// time outside 71–74 °F in points.
+    pub saving_pct: f64,
+    pub saving_sd: f64,
+    pub violation_pct: f64,
+    pub violation_sd: f64,
+    /// The same reward figures of each seed that trained every epoch, against its own
+    /// level; empty with one seed.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub by_seed: Vec<SeedLevel>,
+}
+
+/// One seed's [`Level`].
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct SeedLevel {
+    pub seed: u64,
+    #[serde(flatten)]
+    pub level: Level,
+}
+
+/// Where a reward per epoch settled: the mean of its last half and how the epochs reached
+/// and held it.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Level {
     /// Mean reward per step over the last half.
     pub reward: f64,
     /// The first epoch whose reward is within 5 % of `reward`.
     pub reached_epoch: Option<u32>,
     /// The first epoch from which every later epoch stays within 5 % of `reward`.
     pub held_epoch: Option<u32>,
-    /// Standard deviation over the last half's epochs, of the reward as % of `reward`, and of
-    /// the saving and the time outside 71–74 °F in points.
+    /// Standard deviation of the reward over the last half's epochs, as % of `reward`.
     pub reward_sd_pct: f64,
     /// The last half's second half against its first: the change of their mean rewards as %
     /// of `reward`, positive when the reward still rises. Noise around a level leaves it
     /// near 0 whatever `reward_sd_pct` is; a reward still climbing or falling does not.
     pub reward_drift_pct: f64,
-    pub saving_pct: f64,
-    pub saving_sd: f64,
-    pub violation_pct: f64,
-    pub violation_sd: f64,
+}
+
+impl Level {
+    /// The level of `rewards`, a reward per epoch from epoch `first`.
+    fn of(first: u32, rewards: &[f64]) -> Level {
+        let n = rewards.len();
+        let last = &rewards[n / 2..];
+        let (reward, sd) = mean_sd(last.iter().copied());
+        let (earlier, later) = last.split_at(last.len() / 2);
+        let drift = mean_sd(later.iter().copied()).0 - mean_sd(earlier.iter().copied()).0;
+        // The comparison's convergence tolerance, against the last half's mean.
+        let near = |r: f64| (r - reward).abs() <= CONVERGED_WITHIN * reward.abs();
+        let epoch = |k: usize| first + k as u32;
+        let reached_epoch = rewards.iter().position(|r| near(*r)).map(epoch);
+        // After the last epoch outside the tolerance; none if the last epoch is outside.
+        let held_epoch = match rewards.iter().rposition(|r| !near(*r)) {
+            None => Some(first),
+            Some(k) => (k + 1 < n).then(|| epoch(k + 1)),
+        };
+        Level {
+            reward,
+            reached_epoch,
+            held_epoch,
+            reward_sd_pct: 100.0 * sd / reward.abs(),
+            reward_drift_pct: 100.0 * drift / reward.abs(),
+        }
+    }
 }
 
 /// Mean and standard deviation (over n, the epochs themselves) of the finite values.
@@ -235,37 +295,43 @@ fn settling(over_epochs: &[EpochRow], points: &[Point]) -> Vec<Settling> {
             if n < SETTLING_EPOCHS as usize {
                 return None;
             }
+            let first = epochs[0].epoch;
+            let rewards: Vec<f64> = epochs.iter().map(|r| r.mean_reward.mean).collect();
             let last = &epochs[n / 2..];
-            let rewards: Vec<f64> = last.iter().map(|r| r.mean_reward.mean).collect();
-            let (reward, reward_sd) = mean_sd(rewards.iter().copied());
-            let (earlier, later) = rewards.split_at(rewards.len() / 2);
-            let drift = mean_sd(later.iter().copied()).0 - mean_sd(earlier.iter().copied()).0;
             let (saving_pct, saving_sd) = mean_sd(last.iter().map(|r| r.saving_pct.mean));
             let (violation_pct, violation_sd) = mean_sd(last.iter().map(|r| r.violation_pct.mean));
-            // The comparison's convergence tolerance, against the last half's mean.
-            let near = |r: &EpochRow| {
-                (r.mean_reward.mean - reward).abs() <= CONVERGED_WITHIN * reward.abs()
-            };
-            let reached_epoch = epochs.iter().find(|r| near(r)).map(|r| r.epoch);
-            // After the last epoch outside the tolerance; none if the last epoch is outside.
-            let held_epoch = match epochs.iter().rposition(|r| !near(r)) {
-                None => Some(epochs[0].epoch),
-                Some(k) => epochs.get(k + 1).map(|r| r.epoch),
+            // Each seed's own rewards, of the seeds that reached the last epoch.
+            let seeds = &epochs[0].seed_order;
+            let by_seed = if seeds.len() > 1 {
+                let own = |i: usize| -> Vec<f64> {
+                    let value = |r: &&EpochRow| r.mean_reward.values.get(i).copied();
+                    epochs
+                        .iter()
+                        .map(|r| value(r).unwrap_or(f64::NAN))
+                        .collect()
+                };
+                (0..seeds.len())
+                    .map(|i| (seeds[i], own(i)))
+                    .filter(|(_, own)| own[n - 1].is_finite())
+                    .map(|(seed, own)| SeedLevel {
+                        seed,
+                        level: Level::of(first, &own),
+                    })
+                    .collect()
+            } else {
+                Vec::new()
             };
             Some(Settling {
                 point: point.id.clone(),
                 seeds: epochs.iter().map(|r| r.seeds).min().unwrap_or(0),
                 from_epoch: last[0].epoch,
                 to_epoch: epochs[n - 1].epoch,
-                reward,
-                reached_epoch,
-                held_epoch,
-                reward_sd_pct: 100.0 * reward_sd / reward.abs(),
-                reward_drift_pct: 100.0 * drift / reward.abs(),
+                level: Level::of(first, &rewards),
                 saving_pct,
                 saving_sd,
                 violation_pct,
                 violation_sd,
+                by_seed,
             })
         })
         .collect()
@@ -289,22 +355,44 @@ fn settling_markdown(settling: &[Settling]) -> String {
     );
     let epoch = |e: Option<u32>| e.map_or_else(|| "never".into(), |e| e.to_string());
     for s in settling {
+        let l = &s.level;
         t.push_str(&format!(
             "| {} | {} | {}-{} | {:.3} | {:.1} | {:+.1} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
             s.point,
             s.seeds,
             s.from_epoch,
             s.to_epoch,
-            s.reward,
-            s.reward_sd_pct,
-            s.reward_drift_pct,
-            epoch(s.reached_epoch),
-            epoch(s.held_epoch),
+            l.reward,
+            l.reward_sd_pct,
+            l.reward_drift_pct,
+            epoch(l.reached_epoch),
+            epoch(l.held_epoch),
             s.saving_pct,
             s.saving_sd,
             s.violation_pct,
             s.violation_sd
         ));
+    }
+    if settling.iter().any(|s| !s.by_seed.is_empty()) {
+        t.push_str(
+            "\nEach seed against its own level (the mean over seeds is smoother than any one \
+             of them; seeds still training are left out):\n\n\
+             | point | seed | reward/step, settled | sd % | drift % | reached at epoch | held from epoch |\n\
+             |---|---:|---:|---:|---:|---:|---:|\n",
+        );
+        for s in settling {
+            for SeedLevel { seed, level: l } in &s.by_seed {
+                t.push_str(&format!(
+                    "| {} | {seed} | {:.3} | {:.1} | {:+.1} | {} | {} |\n",
+                    s.point,
+                    l.reward,
+                    l.reward_sd_pct,
+                    l.reward_drift_pct,
+                    epoch(l.reached_epoch),
+                    epoch(l.held_epoch),
+                ));
+            }
+        }
     }
     t
 }
@@ -425,6 +513,7 @@ fn epochs_figure(study: &Study, table: &Table) -> Option<Sweep> {
             panel("Outside 71–74 °F (%)", |r| &r.violation_pct),
             panel("Outside 68–77 °F (%)", |r| &r.violation_relaxed_pct),
         ],
+        spread: SpreadStyle::Band,
     };
     figure.panels[0]
         .series
@@ -1150,6 +1239,7 @@ fn sweep_of(study: &Study, rows: &[&Row], k: usize, names: &[String]) -> Option<
             panel("Signal changes", |r| &r.signal_changes),
             panel("K·h per zone", |r| &r.discomfort_kh),
         ],
+        spread: SpreadStyle::Bars,
     })
 }
 
@@ -1214,6 +1304,7 @@ mod tests {
                     point: point.into(),
                     epoch,
                     seeds: 1,
+                    seed_order: vec![1],
                     mean_reward: stat(reward),
                     saving_pct: stat(if bad { 10.0 } else { 20.0 }),
                     violation_pct: stat(if bad { 15.0 } else { 5.0 }),
@@ -1252,26 +1343,100 @@ mod tests {
         assert_eq!(s.len(), 3);
         let (steady, flicker, falling) = (&s[0], &s[1], &s[2]);
         assert_eq!((steady.from_epoch, steady.to_epoch), (7, 12));
-        assert_eq!(steady.reward, -10.0);
-        assert_eq!((steady.reward_sd_pct, steady.reward_drift_pct), (0.0, 0.0));
+        assert_eq!(steady.level.reward, -10.0);
         assert_eq!(
-            (steady.reached_epoch, steady.held_epoch),
+            (steady.level.reward_sd_pct, steady.level.reward_drift_pct),
+            (0.0, 0.0)
+        );
+        assert_eq!(
+            (steady.level.reached_epoch, steady.level.held_epoch),
             (Some(4), Some(4))
         );
         assert_eq!((steady.saving_pct, steady.saving_sd), (20.0, 0.0));
         // Epochs 7-12 hold -10 five times and -20 once: mean -11.67, and -10 lies 1.67 off,
         // beyond 5 % (0.58), so no epoch reaches it; the spread shows the flicker.
-        assert!((flicker.reward + 70.0 / 6.0).abs() < 1e-9);
-        assert!(flicker.reward_sd_pct > 30.0, "{flicker:?}");
-        assert_eq!((flicker.reached_epoch, flicker.held_epoch), (None, None));
+        assert!((flicker.level.reward + 70.0 / 6.0).abs() < 1e-9);
+        assert!(flicker.level.reward_sd_pct > 30.0, "{flicker:?}");
+        assert_eq!(
+            (flicker.level.reached_epoch, flicker.level.held_epoch),
+            (None, None)
+        );
         assert!(flicker.saving_sd > 3.0 && flicker.violation_sd > 3.0);
         // -22 .. -32 over epochs 7-12, mean -27: within 5 % are -26 and -28 (epochs 9, 10).
-        assert_eq!((falling.reached_epoch, falling.held_epoch), (Some(9), None));
+        assert_eq!(
+            (falling.level.reached_epoch, falling.level.held_epoch),
+            (Some(9), None)
+        );
         // Epochs 10-12 average -30 against 7-9's -24: 6 of the settled 27 lower, still falling.
         assert!(
-            (falling.reward_drift_pct + 600.0 / 27.0).abs() < 1e-9,
+            (falling.level.reward_drift_pct + 600.0 / 27.0).abs() < 1e-9,
             "{falling:?}"
         );
+    }
+
+    /// Two seeds: the mean of their rewards settles where neither does alone, so each is
+    /// settled against its own level too; a seed still training is left out of that.
+    #[test]
+    fn settling_of_each_seed_against_its_own_level() {
+        let point = Point {
+            id: "two".into(),
+            values: Default::default(),
+            trained_in: "greenville".into(),
+        };
+        // Seed 1 steady at -10 from epoch 2; seed 2 flips between -8 and -12 to the end,
+        // so their mean flips between -9 and -11.
+        let one: Vec<f64> = (1..=12)
+            .map(|e| if e == 1 { -30.0 } else { -10.0 })
+            .collect();
+        let two: Vec<f64> = (1..=12)
+            .map(|e| match e {
+                1 => -30.0,
+                _ if e % 2 == 0 => -8.0,
+                _ => -12.0,
+            })
+            .collect();
+        let rows = |second: &[f64]| -> Vec<EpochRow> {
+            let mut rows = epochs("two", &one, &[]);
+            for (r, v) in rows
+                .iter_mut()
+                .zip(second.iter().copied().chain(std::iter::repeat(f64::NAN)))
+            {
+                r.seed_order = vec![1, 2];
+                r.mean_reward = Stat::of(vec![r.mean_reward.mean, v]);
+                r.seeds = if v.is_nan() { 1 } else { 2 };
+            }
+            rows
+        };
+        let s = settling(&rows(&two), std::slice::from_ref(&point));
+        let s = &s[0];
+        assert_eq!(s.seeds, 2);
+        // Over seeds: -9 and -11 alternate from epoch 2 around -10, 10 % off, never within 5 %.
+        assert_eq!(s.level.reward, -10.0);
+        assert_eq!((s.level.reached_epoch, s.level.held_epoch), (None, None));
+        let seeds: Vec<u64> = s.by_seed.iter().map(|b| b.seed).collect();
+        assert_eq!(seeds, [1, 2]);
+        let (a, b) = (&s.by_seed[0].level, &s.by_seed[1].level);
+        assert_eq!((a.reward, a.reward_sd_pct), (-10.0, 0.0));
+        assert_eq!((a.reached_epoch, a.held_epoch), (Some(2), Some(2)));
+        assert_eq!(b.reward, -10.0);
+        assert!((b.reward_sd_pct - 20.0).abs() < 1e-9, "{b:?}");
+        assert_eq!((b.reached_epoch, b.held_epoch), (None, None));
+        let md = settling_markdown(std::slice::from_ref(s));
+        // Epochs 7-12 of seed 2 end on -8 twice in their second half: +1.33 of 10, rising.
+        assert!((b.reward_drift_pct - 40.0 / 3.0).abs() < 1e-9, "{b:?}");
+        assert!(
+            md.contains("| two | 1 | -10.000 | 0.0 | +0.0 | 2 | 2 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| two | 2 | -10.000 | 20.0 | +13.3 | never | never |"),
+            "{md}"
+        );
+        // Seed 2 at its 11th epoch of 12: only seed 1 is settled on its own.
+        let s = settling(&rows(&two[..11]), std::slice::from_ref(&point));
+        assert_eq!(s[0].seeds, 1);
+        let seeds: Vec<u64> = s[0].by_seed.iter().map(|b| b.seed).collect();
+        assert_eq!(seeds, [1]);
     }
 
     fn wanted(ccr_pct: f64) -> OperatingPoint {
