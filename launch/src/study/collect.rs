@@ -310,8 +310,10 @@ fn settling(over_epochs: &[EpochRow], points: &[Point]) -> Vec<Settling> {
                         .map(|r| value(r).unwrap_or(f64::NAN))
                         .collect()
                 };
-                (0..seeds.len())
-                    .map(|i| (seeds[i], own(i)))
+                seeds
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &seed)| (seed, own(i)))
                     .filter(|(_, own)| own[n - 1].is_finite())
                     .map(|(seed, own)| SeedLevel {
                         seed,
