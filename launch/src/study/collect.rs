@@ -243,6 +243,11 @@ pub struct Level {
     /// of `reward`, positive when the reward still rises. Noise around a level leaves it
     /// near 0 whatever `reward_sd_pct` is; a reward still climbing or falling does not.
     pub reward_drift_pct: f64,
+    /// After `reached_epoch`: how many epochs leave the 5 % again, and the furthest one's
+    /// distance from `reward` as % of it; `None` if the level is never reached. Held late
+    /// can be one stray epoch or a reward that never sits still; these tell which.
+    pub strayed_epochs: Option<usize>,
+    pub strayed_furthest_pct: Option<f64>,
 }
 
 impl Level {
@@ -256,18 +261,22 @@ impl Level {
         // The comparison's convergence tolerance, against the last half's mean.
         let near = |r: f64| (r - reward).abs() <= CONVERGED_WITHIN * reward.abs();
         let epoch = |k: usize| first + k as u32;
-        let reached_epoch = rewards.iter().position(|r| near(*r)).map(epoch);
+        let reached = rewards.iter().position(|r| near(*r));
         // After the last epoch outside the tolerance; none if the last epoch is outside.
         let held_epoch = match rewards.iter().rposition(|r| !near(*r)) {
             None => Some(first),
             Some(k) => (k + 1 < n).then(|| epoch(k + 1)),
         };
+        let after = reached.map(|k| &rewards[k..]);
+        let off_pct = |r: &f64| 100.0 * (r - reward).abs() / reward.abs();
         Level {
             reward,
-            reached_epoch,
+            reached_epoch: reached.map(epoch),
             held_epoch,
             reward_sd_pct: 100.0 * sd / reward.abs(),
             reward_drift_pct: 100.0 * drift / reward.abs(),
+            strayed_epochs: after.map(|a| a.iter().filter(|r| !near(**r)).count()),
+            strayed_furthest_pct: after.map(|a| a.iter().map(off_pct).fold(0.0, f64::max)),
         }
     }
 }
@@ -350,16 +359,26 @@ fn settling_markdown(settling: &[Settling]) -> String {
          standard deviation over those epochs; reached is the first epoch whose reward is \
          within {:.0} % of the settled reward, held the first from which every later one is; \
          drift is the change of the mean reward from the first to the second half of those \
-         epochs, as % of the settled reward (positive: still rising).\n\n\
-         | point | seeds | settled over epochs | reward/step, settled | sd % | drift % | reached at epoch | held from epoch | saving %, settled | sd | outside 71-74 F %, settled | sd |\n\
-         |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+         epochs, as % of the settled reward (positive: still rising); left it after counts \
+         the epochs from reached on that are outside that again, furthest after the largest \
+         distance of those epochs from the settled reward, as % of it.\n\n\
+         | point | seeds | settled over epochs | reward/step, settled | sd % | drift % | reached at epoch | held from epoch | left it after | furthest after, % | saving %, settled | sd | outside 71-74 F %, settled | sd |\n\
+         |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
         100.0 * CONVERGED_WITHIN
     );
     let epoch = |e: Option<u32>| e.map_or_else(|| "never".into(), |e| e.to_string());
+    let strayed = |l: &Level| {
+        l.strayed_epochs
+            .map_or_else(|| "-".into(), |n| n.to_string())
+    };
+    let furthest = |l: &Level| {
+        l.strayed_furthest_pct
+            .map_or_else(|| "-".into(), |p| format!("{p:.1}"))
+    };
     for s in settling {
         let l = &s.level;
         t.push_str(&format!(
-            "| {} | {} | {}-{} | {:.3} | {:.1} | {:+.1} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
+            "| {} | {} | {}-{} | {:.3} | {:.1} | {:+.1} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
             s.point,
             s.seeds,
             s.from_epoch,
@@ -369,6 +388,8 @@ fn settling_markdown(settling: &[Settling]) -> String {
             l.reward_drift_pct,
             epoch(l.reached_epoch),
             epoch(l.held_epoch),
+            strayed(l),
+            furthest(l),
             s.saving_pct,
             s.saving_sd,
             s.violation_pct,
@@ -379,19 +400,21 @@ fn settling_markdown(settling: &[Settling]) -> String {
         t.push_str(
             "\nEach seed against its own level (the mean over seeds is smoother than any one \
              of them; seeds still training are left out):\n\n\
-             | point | seed | reward/step, settled | sd % | drift % | reached at epoch | held from epoch |\n\
-             |---|---:|---:|---:|---:|---:|---:|\n",
+             | point | seed | reward/step, settled | sd % | drift % | reached at epoch | held from epoch | left it after | furthest after, % |\n\
+             |---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
         );
         for s in settling {
             for SeedLevel { seed, level: l } in &s.by_seed {
                 t.push_str(&format!(
-                    "| {} | {seed} | {:.3} | {:.1} | {:+.1} | {} | {} |\n",
+                    "| {} | {seed} | {:.3} | {:.1} | {:+.1} | {} | {} | {} | {} |\n",
                     s.point,
                     l.reward,
                     l.reward_sd_pct,
                     l.reward_drift_pct,
                     epoch(l.reached_epoch),
                     epoch(l.held_epoch),
+                    strayed(l),
+                    furthest(l),
                 ));
             }
         }
@@ -1354,6 +1377,8 @@ mod tests {
             (steady.level.reached_epoch, steady.level.held_epoch),
             (Some(4), Some(4))
         );
+        assert_eq!(steady.level.strayed_epochs, Some(0));
+        assert_eq!(steady.level.strayed_furthest_pct, Some(0.0));
         assert_eq!((steady.saving_pct, steady.saving_sd), (20.0, 0.0));
         // Epochs 7-12 hold -10 five times and -20 once: mean -11.67, and -10 lies 1.67 off,
         // beyond 5 % (0.58), so no epoch reaches it; the spread shows the flicker.
@@ -1363,12 +1388,18 @@ mod tests {
             (flicker.level.reached_epoch, flicker.level.held_epoch),
             (None, None)
         );
+        assert_eq!(flicker.level.strayed_epochs, None);
+        assert_eq!(flicker.level.strayed_furthest_pct, None);
         assert!(flicker.saving_sd > 3.0 && flicker.violation_sd > 3.0);
         // -22 .. -32 over epochs 7-12, mean -27: within 5 % are -26 and -28 (epochs 9, 10).
         assert_eq!(
             (falling.level.reached_epoch, falling.level.held_epoch),
             (Some(9), None)
         );
+        // From epoch 9 on, -30 and -32 leave it again, -32 by 5 of 27.
+        assert_eq!(falling.level.strayed_epochs, Some(2));
+        let furthest = falling.level.strayed_furthest_pct.unwrap();
+        assert!((furthest - 500.0 / 27.0).abs() < 1e-9, "{falling:?}");
         // Epochs 10-12 average -30 against 7-9's -24: 6 of the settled 27 lower, still falling.
         assert!(
             (falling.level.reward_drift_pct + 600.0 / 27.0).abs() < 1e-9,
@@ -1427,11 +1458,11 @@ mod tests {
         // Epochs 7-12 of seed 2 end on -8 twice in their second half: +1.33 of 10, rising.
         assert!((b.reward_drift_pct - 40.0 / 3.0).abs() < 1e-9, "{b:?}");
         assert!(
-            md.contains("| two | 1 | -10.000 | 0.0 | +0.0 | 2 | 2 |"),
+            md.contains("| two | 1 | -10.000 | 0.0 | +0.0 | 2 | 2 | 0 | 0.0 |"),
             "{md}"
         );
         assert!(
-            md.contains("| two | 2 | -10.000 | 20.0 | +13.3 | never | never |"),
+            md.contains("| two | 2 | -10.000 | 20.0 | +13.3 | never | never | - | - |"),
             "{md}"
         );
         // Seed 2 at its 11th epoch of 12: only seed 1 is settled on its own.
