@@ -1407,8 +1407,9 @@ mod tests {
         );
     }
 
-    /// Two seeds: the mean of their rewards settles where neither does alone, so each is
-    /// settled against its own level too; a seed still training is left out of that.
+    /// Two seeds, one steady and one flipping: their mean flips too, and only settling each
+    /// seed against its own level shows that one of them holds; a seed still training is
+    /// left out of that.
     #[test]
     fn settling_of_each_seed_against_its_own_level() {
         let point = Point {
