@@ -366,30 +366,32 @@ fn settling_markdown(settling: &[Settling]) -> String {
          |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
         100.0 * CONVERGED_WITHIN
     );
-    let epoch = |e: Option<u32>| e.map_or_else(|| "never".into(), |e| e.to_string());
-    let strayed = |l: &Level| {
-        l.strayed_epochs
-            .map_or_else(|| "-".into(), |n| n.to_string())
-    };
-    let furthest = |l: &Level| {
-        l.strayed_furthest_pct
-            .map_or_else(|| "-".into(), |p| format!("{p:.1}"))
-    };
-    for s in settling {
-        let l = &s.level;
-        t.push_str(&format!(
-            "| {} | {} | {}-{} | {:.3} | {:.1} | {:+.1} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
-            s.point,
-            s.seeds,
-            s.from_epoch,
-            s.to_epoch,
+    // The reward's cells, from the settled reward to the furthest after reaching it.
+    let level = |l: &Level| {
+        let epoch = |e: Option<u32>| e.map_or_else(|| "never".into(), |e| e.to_string());
+        let strayed = l
+            .strayed_epochs
+            .map_or_else(|| "-".into(), |n| n.to_string());
+        let furthest = l
+            .strayed_furthest_pct
+            .map_or_else(|| "-".into(), |p| format!("{p:.1}"));
+        format!(
+            "{:.3} | {:.1} | {:+.1} | {} | {} | {strayed} | {furthest}",
             l.reward,
             l.reward_sd_pct,
             l.reward_drift_pct,
             epoch(l.reached_epoch),
             epoch(l.held_epoch),
-            strayed(l),
-            furthest(l),
+        )
+    };
+    for s in settling {
+        t.push_str(&format!(
+            "| {} | {} | {}-{} | {} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
+            s.point,
+            s.seeds,
+            s.from_epoch,
+            s.to_epoch,
+            level(&s.level),
             s.saving_pct,
             s.saving_sd,
             s.violation_pct,
@@ -404,17 +406,12 @@ fn settling_markdown(settling: &[Settling]) -> String {
              |---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
         );
         for s in settling {
-            for SeedLevel { seed, level: l } in &s.by_seed {
+            for b in &s.by_seed {
                 t.push_str(&format!(
-                    "| {} | {seed} | {:.3} | {:.1} | {:+.1} | {} | {} | {} | {} |\n",
+                    "| {} | {} | {} |\n",
                     s.point,
-                    l.reward,
-                    l.reward_sd_pct,
-                    l.reward_drift_pct,
-                    epoch(l.reached_epoch),
-                    epoch(l.held_epoch),
-                    strayed(l),
-                    furthest(l),
+                    b.seed,
+                    level(&b.level)
                 ));
             }
         }
