@@ -9,8 +9,8 @@ use plotters::coord::ranged1d::{AsRangedCoord, Ranged, ValueFormatter};
 use plotters::prelude::*;
 
 use crate::canvas::{
-    self, DrawError, Figure, GRID, GRID_BOLD, Mark, bad_input, finite_bounds, finite_runs, padded,
-    series_color, text, tick,
+    self, DrawError, Figure, GRID, GRID_BOLD, Mark, bad_input, finite_bounds, padded, series_color,
+    text, tick,
 };
 use crate::{Result, Written};
 
@@ -169,13 +169,14 @@ impl Plot<'_> {
             pts.sort_by(|a, b| a.x.total_cmp(&b.x));
             let spread = |p: &SweepPoint| p.spread.unwrap_or(0.0);
             let finite = |p: &SweepPoint| p.x.is_finite() && p.y.is_finite();
-            if self.figure.spread == SpreadStyle::Band {
-                // A polygon per run of finite points: along its tops, then back along its
-                // bottoms. A point without a spread (one seed there) pinches it to the line.
-                for run in pts.split(|p| !finite(p)) {
-                    if run.len() < 2 || run.iter().all(|p| spread(p) == 0.0) {
-                        continue;
-                    }
+            // Each run of finite points: its band (along the tops, back along the bottoms;
+            // a point without a spread, one seed there, pinches it to the line), then its
+            // line and dots on top.
+            for run in pts.split(|p| !finite(p)).filter(|r| !r.is_empty()) {
+                let banded = self.figure.spread == SpreadStyle::Band
+                    && run.len() >= 2
+                    && run.iter().any(|p| spread(p) > 0.0);
+                if banded {
                     let outline = run
                         .iter()
                         .map(|p| (p.x, p.y + spread(p)))
@@ -183,10 +184,9 @@ impl Plot<'_> {
                         .collect::<Vec<_>>();
                     chart.draw_series([Polygon::new(outline, color.mix(0.22).filled())])?;
                 }
-            }
-            for run in finite_runs(pts.iter().map(|p| (p.x, p.y))) {
-                chart.draw_series(LineSeries::new(run.clone(), color.stroke_width(2)))?;
-                chart.draw_series(run.into_iter().map(|p| Circle::new(p, 4, color.filled())))?;
+                let line: Vec<(f64, f64)> = run.iter().map(|p| (p.x, p.y)).collect();
+                chart.draw_series(LineSeries::new(line.clone(), color.stroke_width(2)))?;
+                chart.draw_series(line.into_iter().map(|p| Circle::new(p, 4, color.filled())))?;
             }
             if self.figure.spread == SpreadStyle::Bars {
                 for p in pts.iter().filter(|p| finite(p) && spread(p) > 0.0) {

@@ -309,29 +309,27 @@ fn settling(over_epochs: &[EpochRow], points: &[Point]) -> Vec<Settling> {
             let last = &epochs[n / 2..];
             let (saving_pct, saving_sd) = mean_sd(last.iter().map(|r| r.saving_pct.mean));
             let (violation_pct, violation_sd) = mean_sd(last.iter().map(|r| r.violation_pct.mean));
-            // Each seed's own rewards, of the seeds that reached the last epoch.
+            // Each seed's own rewards (a value per seed at every epoch, in `seed_order`),
+            // of the seeds that reached the last epoch; none with one seed.
             let seeds = &epochs[0].seed_order;
-            let by_seed = if seeds.len() > 1 {
-                let own = |i: usize| -> Vec<f64> {
-                    let value = |r: &&EpochRow| r.mean_reward.values.get(i).copied();
-                    epochs
-                        .iter()
-                        .map(|r| value(r).unwrap_or(f64::NAN))
-                        .collect()
-                };
-                seeds
+            let own = |i: usize| -> Vec<f64> {
+                let value = |r: &EpochRow| r.mean_reward.values.get(i).copied();
+                epochs
                     .iter()
-                    .enumerate()
-                    .map(|(i, &seed)| (seed, own(i)))
-                    .filter(|(_, own)| own[n - 1].is_finite())
-                    .map(|(seed, own)| SeedLevel {
-                        seed,
-                        level: Level::of(first, &own),
-                    })
+                    .map(|r| value(r).unwrap_or(f64::NAN))
                     .collect()
-            } else {
-                Vec::new()
             };
+            let by_seed = seeds
+                .iter()
+                .enumerate()
+                .filter(|_| seeds.len() > 1)
+                .map(|(i, &seed)| (seed, own(i)))
+                .filter(|(_, own)| own[n - 1].is_finite())
+                .map(|(seed, own)| SeedLevel {
+                    seed,
+                    level: Level::of(first, &own),
+                })
+                .collect();
             Some(Settling {
                 point: point.id.clone(),
                 seeds: epochs.iter().map(|r| r.seeds).min().unwrap_or(0),
