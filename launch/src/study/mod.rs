@@ -8,6 +8,7 @@
 mod beside;
 use beside::Wanted;
 pub mod collect;
+pub mod epochs;
 pub mod file;
 pub mod local;
 pub mod slurm;
