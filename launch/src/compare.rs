@@ -21,7 +21,7 @@ use vavswarm_report::compare::{self as figure, CompareRow};
 use vavswarm_report::pareto::{self, Goal, Scatter, ScatterPoint, ScatterSeries};
 
 use crate::controllers::ControllerSpec;
-use crate::output::write_json;
+use crate::output::{write_json, write_whole};
 use crate::swarm::{ControllerSection, NamedController, SwarmFile};
 use crate::train::{self, RunFigures};
 
@@ -271,7 +271,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
     }
     if tables.len() > 1 {
         let md = locations_table(&template, &tables);
-        std::fs::write(out.join("locations.md"), &md)?;
+        write_whole(&out.join("locations.md"), md.as_bytes())?;
         print!("\n{md}");
     }
     Ok(())
@@ -494,8 +494,8 @@ fn write_outputs(out: &Path, template: &SwarmFile, rows: &[Row], paper: bool) ->
         );
     }
     md.push_str(&best_on_each_measure(rows));
-    std::fs::write(out.join("compare.md"), &md)?;
-    std::fs::write(out.join("compare.csv"), csv)?;
+    write_whole(&out.join("compare.md"), md.as_bytes())?;
+    write_whole(&out.join("compare.csv"), csv.as_bytes())?;
     write_json(&out.join("compare.json"), &rows)?;
     let bars: Vec<CompareRow> = rows
         .iter()

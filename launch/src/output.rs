@@ -1,6 +1,7 @@
 //! Writing and printing what commands report.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::{Context, Result};
 use serde::Serialize;
@@ -41,10 +42,25 @@ pub fn percentile(sorted: &[f64], q: f64) -> Option<f64> {
     sorted.get((last as f64 * q).round() as usize).copied()
 }
 
-/// Writes `value` as pretty JSON to `path`.
+/// Writes `value` as pretty JSON to `path`, whole or not at all ([`write_whole`]).
 pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
     let text = serde_json::to_string_pretty(value)?;
-    std::fs::write(path, text + "\n").with_context(|| format!("cannot write {}", path.display()))
+    write_whole(path, (text + "\n").as_bytes())
+}
+
+/// Writes `bytes` to `path` whole or not at all: into a file beside it, then renamed over
+/// it. A run folder's files say whether the run finished and what it measured, so a crash
+/// or a full disk must leave the old file (or none), never half of one that reads as done.
+pub fn write_whole(path: &Path, bytes: &[u8]) -> Result<()> {
+    static WRITES: AtomicU64 = AtomicU64::new(0);
+    let name = path.file_name().unwrap_or_default().to_string_lossy();
+    let n = WRITES.fetch_add(1, Ordering::Relaxed);
+    let partial = path.with_file_name(format!(".{name}.{}-{n}.partial", std::process::id()));
+    let written = std::fs::write(&partial, bytes).and_then(|()| std::fs::rename(&partial, path));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&partial);
+    }
+    written.with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// Prints `value` as pretty JSON on stdout.
@@ -67,8 +83,7 @@ pub fn write_baseline(out: &Path, report: &BaselineReport) -> Result<()> {
     for (name, value, unit) in baseline_figures(report) {
         csv.push_str(&format!("{name},{value:.4},{unit}\n"));
     }
-    let path = out.join("summary.csv");
-    std::fs::write(&path, csv).with_context(|| format!("cannot write {}", path.display()))
+    write_whole(&out.join("summary.csv"), csv.as_bytes())
 }
 
 /// The headline figures of a baseline as (name, value, unit).
@@ -190,5 +205,64 @@ mod tests {
         assert_eq!(thousands(212233.4), "212,233");
         assert_eq!(thousands(999.0), "999");
         assert_eq!(thousands(-1234567.0), "-1,234,567");
+    }
+
+    #[test]
+    fn a_whole_write_replaces_the_file_and_leaves_nothing_beside_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("summary.json");
+        write_json(&path, &serde_json::json!({"hvac_mj": 1})).unwrap();
+        write_json(&path, &serde_json::json!({"hvac_mj": 2})).unwrap();
+        let back: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        assert_eq!(back["hvac_mj"], 2);
+        let names = |dir: &Path| -> Vec<String> {
+            let mut names: Vec<String> = std::fs::read_dir(dir)
+                .unwrap()
+                .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .collect();
+            names.sort();
+            names
+        };
+        assert_eq!(names(dir.path()), ["summary.json"]);
+        // A write that cannot be put in place (a folder holds the name) says which file,
+        // leaves the folder as it was and no partial file beside it.
+        let taken = dir.path().join("epochs.csv");
+        std::fs::create_dir(&taken).unwrap();
+        std::fs::write(taken.join("inside"), "kept").unwrap();
+        let e = write_whole(&taken, b"a,b\n").unwrap_err();
+        assert!(format!("{e:#}").contains("cannot write"), "{e:#}");
+        assert!(format!("{e:#}").contains("epochs.csv"), "{e:#}");
+        assert_eq!(names(dir.path()), ["epochs.csv", "summary.json"]);
+        assert_eq!(
+            std::fs::read_to_string(taken.join("inside")).unwrap(),
+            "kept"
+        );
+    }
+
+    /// A reader (the study's collect beside a running task, a user's editor) sees the old
+    /// file or the new one while it is rewritten, never an empty or half-written one.
+    #[test]
+    fn a_reader_never_sees_half_a_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("epochs.json");
+        let (a, b) = (vec![b'a'; 1 << 20], vec![b'b'; 1 << 20]);
+        write_whole(&path, &a).unwrap();
+        let done = std::sync::atomic::AtomicBool::new(false);
+        std::thread::scope(|s| {
+            s.spawn(|| {
+                for k in 0..200 {
+                    write_whole(&path, if k % 2 == 0 { &b } else { &a }).unwrap();
+                }
+                done.store(true, Ordering::Relaxed);
+            });
+            let mut reads = 0;
+            while !done.load(Ordering::Relaxed) {
+                let seen = std::fs::read(&path).unwrap();
+                assert!(seen == a || seen == b, "read {} bytes", seen.len());
+                reads += 1;
+            }
+            assert!(reads > 0);
+        });
     }
 }

@@ -22,7 +22,7 @@ use vavswarm_plant::scenario::MonthDay;
 use vavswarm_report::{epochs, floor, week};
 
 use crate::controllers::ControllerSpec;
-use crate::output::write_json;
+use crate::output::{write_json, write_whole};
 use crate::swarm::{ControllerSection, SwarmFile};
 
 #[derive(Args, Debug)]
@@ -550,7 +550,7 @@ fn write_history(out: &Path, history: &[RunFigures]) -> Result<()> {
             f.seconds
         ));
     }
-    std::fs::write(out.join("epochs.csv"), csv)?;
+    write_whole(&out.join("epochs.csv"), csv.as_bytes())?;
     let points: Vec<epochs::EpochPoint> = history
         .iter()
         .enumerate()
@@ -644,7 +644,7 @@ pub fn evaluate(args: EvaluateArgs) -> Result<()> {
     }
     let table = evaluation_table(&rows, &template.scenario.location, kind);
     std::fs::create_dir_all(&out)?;
-    std::fs::write(out.join("evaluation.md"), &table)?;
+    write_whole(&out.join("evaluation.md"), table.as_bytes())?;
     write_json(&out.join("evaluation.json"), &rows)?;
     print!("{table}");
     Ok(())

@@ -14,7 +14,7 @@ use super::epochs::{self, EpochRow, Settling};
 use super::file::{OperatingPoint, PaperRow, Study, labels, show_value};
 use super::task;
 use crate::compare::Spread;
-use crate::output::{thousands, write_json};
+use crate::output::{thousands, write_json, write_whole};
 
 /// A figure over seeds.
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -687,10 +687,7 @@ pub fn csv(table: &Table) -> Result<String> {
 
 /// Writes the tables and figures into `out`; returns the Markdown table.
 pub fn write(study: &Study, table: &Table, out: &Path) -> Result<String> {
-    let write_text = |name: &str, text: &str| {
-        let path = out.join(name);
-        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))
-    };
+    let write_text = |name: &str, text: &str| write_whole(&out.join(name), text.as_bytes());
     let md = markdown(table);
     write_text("study.md", &md)?;
     write_text("study.csv", &csv(table)?)?;

@@ -18,7 +18,7 @@ use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 
 use super::file::{Study, Task};
-use crate::output::write_json;
+use crate::output::{write_json, write_whole};
 use crate::swarm::SwarmFile;
 
 /// How each point runs.
@@ -154,8 +154,7 @@ pub fn prepare(study: &Study, task: &Task, out: &Path) -> Result<PathBuf> {
         _ => {
             std::fs::create_dir_all(&dir)
                 .with_context(|| format!("cannot create {}", dir.display()))?;
-            std::fs::write(&file, &task.swarm_text)
-                .with_context(|| format!("cannot write {}", file.display()))?;
+            write_whole(&file, task.swarm_text.as_bytes())?;
         }
     }
     SwarmFile::load(&file)?;
