@@ -257,17 +257,21 @@ fn collect(study: &Study, out: &Path, beside: Option<&Wanted>) -> Result<collect
 fn print_plan(study: &Study, out: &Path, states: &[State]) {
     println!("| task | point | seed | state | folder |\n|---:|---|---:|---|---|");
     for t in &study.tasks {
+        let dir = study.task_dir(out, t);
         let state = match states[t.index] {
-            State::New => "to run",
-            State::Started => "to resume",
-            State::Done => "done",
+            State::New => "to run".to_string(),
+            State::Started => match t.units_done(study, &dir) {
+                n if n >= u64::from(study.epochs) => "to evaluate (every epoch trained)".into(),
+                n => format!("to resume ({n} of {} epochs trained)", study.epochs),
+            },
+            State::Done => "done".into(),
         };
         println!(
             "| {} | {} | {} | {state} | {} |",
             t.index,
             study.points[t.point].id,
             t.seed,
-            study.task_dir(out, t).display()
+            dir.display()
         );
     }
 }
