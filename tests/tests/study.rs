@@ -162,7 +162,7 @@ fn a_study_through_slurm_gives_the_records_of_a_local_run() {
         "each array task ran its point:\n{logs}"
     );
 
-    vavswarm(
+    let local = vavswarm(
         dir,
         &[
             "study",
@@ -176,6 +176,13 @@ fn a_study_through_slurm_gives_the_records_of_a_local_run() {
         ],
     );
     let local_out = dir.join("local");
+    // With no terminal for the bar, a line says the units done (two tasks, an epoch and an
+    // evaluation each).
+    let stderr = String::from_utf8_lossy(&local.stderr);
+    assert!(
+        stderr.contains("4 of 4 epochs and evaluations done"),
+        "{stderr}"
+    );
 
     // The same tables ...
     for table in ["study.md", "study.csv"] {

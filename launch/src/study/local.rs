@@ -3,11 +3,11 @@
 
 use std::path::Path;
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
-use indicatif::ProgressBar;
+use indicatif::{HumanDuration, ProgressBar};
 
 use super::file::{Study, Task};
 use super::task::{self, Outcome, RunMode};
@@ -27,13 +27,17 @@ pub fn say(bar: &ProgressBar, line: &str) {
     }
 }
 
-/// The bar over the units (epochs and evaluations) that `tasks` have still to run.
+/// The bar over the units (epochs and evaluations) that `tasks` have still to run. With
+/// no terminal to draw it on (a log file, `nohup`, a Slurm job's output) a line says each
+/// unit done instead, so a log shows progress between tasks that take an hour.
 pub struct Progress<'a> {
     study: &'a Study,
     out: &'a Path,
     tasks: Vec<&'a Task>,
     at_start: Vec<u64>,
     pub bar: ProgressBar,
+    /// The position the last line said, without a terminal.
+    said: AtomicU64,
 }
 
 impl<'a> Progress<'a> {
@@ -50,6 +54,7 @@ impl<'a> Progress<'a> {
             tasks,
             at_start,
             bar,
+            said: AtomicU64::new(0),
         }
     }
 
@@ -65,6 +70,19 @@ impl<'a> Progress<'a> {
             })
             .sum();
         self.bar.set_position(done);
+        if self.bar.is_hidden() && self.said.swap(done, Ordering::Relaxed) != done {
+            let total = self.bar.length().unwrap_or(0);
+            let left = if done < total {
+                format!(", about {} left", HumanDuration(self.bar.eta()))
+            } else {
+                String::new()
+            };
+            eprintln!(
+                "vavswarm: study {}: {done} of {total} epochs and evaluations done, {} in{left}",
+                self.study.name,
+                HumanDuration(self.bar.elapsed()),
+            );
+        }
     }
 
     /// Updates the bar until `finished` says so.
