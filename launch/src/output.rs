@@ -1,10 +1,10 @@
 //! Writing and printing what commands report.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::{Context, Result};
 use serde::Serialize;
+use vavswarm_plant::files;
 use vavswarm_plant::scenario::Scenario;
 
 use crate::simulate::BaselineReport;
@@ -48,19 +48,11 @@ pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
     write_whole(path, (text + "\n").as_bytes())
 }
 
-/// Writes `bytes` to `path` whole or not at all: into a file beside it, then renamed over
-/// it. A run folder's files say whether the run finished and what it measured, so a crash
-/// or a full disk must leave the old file (or none), never half of one that reads as done.
+/// Writes `bytes` to `path` whole or not at all ([`files::write_whole`]). A run folder's
+/// files say whether the run finished and what it measured, so a crash or a full disk must
+/// never leave half of one that reads as done.
 pub fn write_whole(path: &Path, bytes: &[u8]) -> Result<()> {
-    static WRITES: AtomicU64 = AtomicU64::new(0);
-    let name = path.file_name().unwrap_or_default().to_string_lossy();
-    let n = WRITES.fetch_add(1, Ordering::Relaxed);
-    let partial = path.with_file_name(format!(".{name}.{}-{n}.partial", std::process::id()));
-    let written = std::fs::write(&partial, bytes).and_then(|()| std::fs::rename(&partial, path));
-    if written.is_err() {
-        let _ = std::fs::remove_file(&partial);
-    }
-    written.with_context(|| format!("cannot write {}", path.display()))
+    files::write_whole(path, bytes).with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// Prints `value` as pretty JSON on stdout.
@@ -198,6 +190,8 @@ pub fn print_baseline(r: &BaselineReport, out: &Path) {
 
 #[cfg(test)]
 mod tests {
+    use std::sync::atomic::{AtomicBool, Ordering};
+
     use super::*;
 
     #[test]
@@ -248,7 +242,7 @@ mod tests {
         let path = dir.path().join("epochs.json");
         let (a, b) = (vec![b'a'; 1 << 20], vec![b'b'; 1 << 20]);
         write_whole(&path, &a).unwrap();
-        let done = std::sync::atomic::AtomicBool::new(false);
+        let done = AtomicBool::new(false);
         std::thread::scope(|s| {
             s.spawn(|| {
                 for k in 0..200 {

@@ -6,5 +6,6 @@
 //!   step by step.
 
 pub mod energyplus;
+pub mod files;
 pub mod model;
 pub mod scenario;

@@ -252,13 +252,6 @@ impl Scenario {
     }
 }
 
-/// A name part no other thread or process uses at the same time.
-fn unique_suffix() -> String {
-    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    format!("{}-{n}", std::process::id())
-}
-
 /// Expands the templates of `idf` once per distinct text; later calls reuse the file.
 fn cached_expansion(engine: &Engine, cache: &Path, idf: &str) -> Result<PathBuf, ScenarioError> {
     let mut hasher = std::collections::hash_map::DefaultHasher::new();
@@ -273,16 +266,13 @@ fn cached_expansion(engine: &Engine, cache: &Path, idf: &str) -> Result<PathBuf,
         path: path.to_path_buf(),
         reason: e.to_string(),
     };
-    let unique = unique_suffix();
-    let work = dir.with_extension(format!("work-{unique}"));
+    let work = dir.with_extension(format!("work-{}", crate::files::unique_suffix()));
     std::fs::create_dir_all(&work).map_err(|e| io(&work, e))?;
     let expanded = model::expand_objects(engine.dir(), idf, &work)?;
     std::fs::create_dir_all(&dir).map_err(|e| io(&dir, e))?;
     std::fs::write(dir.join("unexpanded.idf"), idf).map_err(|e| io(&dir, e))?;
-    // Write then rename, so a parallel process never reads half a model.
-    let partial = dir.join(format!("model.idf.{unique}"));
-    std::fs::write(&partial, expanded).map_err(|e| io(&partial, e))?;
-    std::fs::rename(&partial, &path).map_err(|e| io(&path, e))?;
+    // Whole or not at all, so a parallel process never reads half a model.
+    crate::files::write_whole(&path, expanded.as_bytes()).map_err(|e| io(&path, e))?;
     let _ = std::fs::remove_dir_all(&work);
     Ok(path)
 }

@@ -173,10 +173,8 @@ impl Weather {
         }
         let bytes = gunzip(gz).map_err(io)?;
         std::fs::create_dir_all(dir).map_err(io)?;
-        // Write then rename, so a concurrent run never reads a half-written file.
-        let tmp = dir.join(format!(".{stem}.epw.{}", std::process::id()));
-        std::fs::write(&tmp, &bytes).map_err(io)?;
-        std::fs::rename(&tmp, &path).map_err(io)?;
+        // Whole or not at all, so a concurrent run never reads a half-written file.
+        crate::files::write_whole(&path, &bytes).map_err(io)?;
         Ok(path)
     }
 
