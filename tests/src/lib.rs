@@ -3,8 +3,8 @@
 //! ([`netns`]), a delaying TCP proxy between them ([`proxy`]) and zenoh sessions inside them
 //! ([`probe`]).
 
-/// Network namespaces as hosts: the launch crate's, which `vavswarm bench hosts` uses too.
-pub use vavswarm::netns;
+/// Network namespaces as hosts: the testkit's, which `vavswarm bench hosts` uses too.
+pub use vavswarm_testkit::netns;
 pub mod probe;
 pub mod proxy;
 

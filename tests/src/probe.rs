@@ -1,4 +1,4 @@
-//! `vavswarm zenoh-probe` as a test's zenoh session inside a host's namespace: a router, a
+//! `vavswarm bench zenoh-probe` as a test's zenoh session inside a host's namespace: a router, a
 //! node's client, or an intruder, with what it prints taken in line by line.
 
 use std::io::{BufRead, BufReader};
@@ -12,7 +12,7 @@ use crate::netns::Host;
 /// Long enough for a loaded machine; a healthy session opens in a second or two.
 pub const PATIENCE: Duration = Duration::from_secs(90);
 
-/// One `vavswarm zenoh-probe` inside a host's namespace; killed when dropped.
+/// One `vavswarm bench zenoh-probe` inside a host's namespace; killed when dropped.
 pub struct Probe {
     name: String,
     child: Child,
@@ -26,7 +26,7 @@ impl Probe {
     pub fn start(host: &Host, name: &str, args: &[&str]) -> Probe {
         let mut child = host
             .command(crate::vavswarm_exe())
-            .arg("zenoh-probe")
+            .args(["bench", "zenoh-probe"])
             // The swarm's default transport: TLS and the access control must work with it.
             .arg("--low-latency")
             .args(args)

@@ -9,11 +9,11 @@ use std::process::{Child, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use vavswarm::emulate::{Emulator, EmulatorOptions};
-use vavswarm::swarm::SwarmFile;
 use vavswarm_gateway::device::{AnyDevice, FieldDevice};
 use vavswarm_gateway::emulator::PointFault;
 use vavswarm_gateway::points::{DeviceKind, PointMap, Protocol, Role};
+use vavswarm_launcher::emulate::{Emulator, EmulatorOptions};
+use vavswarm_swarm::SwarmFile;
 use vavswarm_tests::vavswarm;
 
 /// One paced run at a time.
@@ -21,10 +21,10 @@ static PACED: Mutex<()> = Mutex::new(());
 
 const STEPS: u64 = 288;
 
-/// A file of the shipped point maps (`launch/swarms/points/`; `""`: the folder).
+/// A file of the shipped point maps (`examples/swarms/points/`; `""`: the folder).
 fn points(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../launch/swarms/points")
+        .join("../examples/swarms/points")
         .join(name)
 }
 
@@ -32,7 +32,8 @@ fn points(name: &str) -> PathBuf {
 /// clock, on free loopback ports, with the shipped point maps of the emulated devices.
 fn hil_file(dir: &Path, name: &str, protocol: &str, controller: &str, extra: &str) -> PathBuf {
     let text =
-        vavswarm::emulate::loopback_swarm(name, protocol, &points(""), controller, extra).unwrap();
+        vavswarm_launcher::emulate::loopback_swarm(name, protocol, &points(""), controller, extra)
+            .unwrap();
     let path = dir.join(format!("{name}.toml"));
     std::fs::write(&path, text).unwrap();
     path
@@ -447,7 +448,7 @@ fn a_wall_clock_site_without_a_device_takes_the_weather_file_and_leaves_the_ener
     let _one = PACED.lock().unwrap_or_else(|p| p.into_inner());
     let dir = tempfile::tempdir().unwrap();
     // No site device: the wall clock paces 24 steps at 3,000x, in New York's time zone.
-    let text = vavswarm::emulate::loopback_swarm(
+    let text = vavswarm_launcher::emulate::loopback_swarm(
         "hil-wall",
         "modbus",
         &points(""),

@@ -1,5 +1,5 @@
 //! Hosts in network namespaces, linked over TLS with mutual authentication: zenoh routers
-//! and sessions as processes of their own (`vavswarm zenoh-probe`), certificates from
+//! and sessions as processes of their own (`vavswarm bench zenoh-probe`), certificates from
 //! `vavswarm certs`. Needs root (CI runs as root); without it the tests fail saying so.
 //!
 //! Every check that something never arrives is bounded by something that did, sent alongside

@@ -889,7 +889,7 @@ fn shadow_controllers_log_their_commands_and_never_change_a_zone() {
 
 /// A free TCP port on `address`, below the ephemeral range (as the launcher picks its own).
 fn free_port(address: &str) -> u16 {
-    vavswarm::bus::free_listen_ports(address, 1).unwrap()[0]
+    vavswarm_node::bus::free_listen_ports(address, 1).unwrap()[0]
 }
 
 #[test]

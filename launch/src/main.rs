@@ -1,5 +1,0 @@
-//! `vavswarm`: the one command of the project (everything it runs is in the library).
-
-fn main() -> std::process::ExitCode {
-    vavswarm::cli::main()
-}

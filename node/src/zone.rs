@@ -1,0 +1,346 @@
+//! A zone agent process: turns its zone's sensors into zone state, and the controller's
+//! command into the set points the plant (or a real gateway) applies. The logic — validation,
+//! the safe band, the fall-back schedule — is `vavswarm_agents::ZoneAgent`; this loop
+//! only moves messages and keeps the deadline.
+
+use std::ops::Deref;
+use std::path::Path;
+use std::sync::mpsc::RecvTimeoutError;
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use vavswarm_agents::{ZoneAgent, ZoneAgentConfig};
+use vavswarm_proto::Topic;
+use vavswarm_proto::v1::episode_control::Kind;
+use vavswarm_proto::v1::zone_journal_entry::Entry;
+use vavswarm_proto::v1::{ZoneCommand, ZoneJournalEntry, ZoneSensors, ZoneState};
+
+use crate::bus::{Bus, Incoming};
+use crate::field::FieldZone;
+use crate::journal::Journal;
+use crate::{Presence, PresenceChange, Role};
+use vavswarm_swarm::controllers::ControllerSpec;
+use vavswarm_swarm::{SwarmFile, Waits};
+
+/// How long the agent stays up without hearing anything before it decides the run is over.
+const IDLE_EXIT: Duration = Duration::from_secs(600);
+
+/// The agent and its journal: everything the agent is given, and each time it acts, goes to
+/// the journal first, so that a restarted agent is given it all again and is the agent that
+/// stopped (the policy in force, which a learning controller's state and reward read).
+struct JournaledAgent {
+    agent: ZoneAgent,
+    journal: Journal<ZoneJournalEntry>,
+}
+
+/// Reading the agent needs no journal.
+impl Deref for JournaledAgent {
+    type Target = ZoneAgent;
+    fn deref(&self) -> &ZoneAgent {
+        &self.agent
+    }
+}
+
+impl JournaledAgent {
+    fn note(&mut self, entry: Entry) -> Result<()> {
+        self.journal
+            .append(&ZoneJournalEntry { entry: Some(entry) })
+    }
+
+    fn start_episode(&mut self, episode: u32) -> Result<()> {
+        self.note(Entry::EpisodeStarted(episode))?;
+        self.agent.start_episode(episode);
+        Ok(())
+    }
+
+    fn on_sensors(&mut self, sensors: &ZoneSensors) -> Result<Option<ZoneState>> {
+        self.note(Entry::Sensors(sensors.clone()))?;
+        Ok(self.agent.on_sensors(sensors))
+    }
+
+    fn on_command(&mut self, command: &ZoneCommand) -> Result<bool> {
+        self.note(Entry::Command(command.clone()))?;
+        Ok(self.agent.on_command(command))
+    }
+
+    /// Publishes the agent's actuation for its current step, and writes it to the zone's
+    /// field device if it has one.
+    fn act(&mut self, bus: &Bus, field: &mut Option<FieldZone>) -> Result<()> {
+        self.note(Entry::Acted(true))?;
+        let actuation = self.agent.actuation();
+        bus.put(&Topic::ZoneActuation(actuation.zone), &actuation)?;
+        if let Some(field) = field {
+            field.apply(&actuation);
+        }
+        Ok(())
+    }
+
+    /// Counts an undecodable message (a counter only; not journaled).
+    fn count_undecodable(&mut self) {
+        self.agent.count_undecodable();
+    }
+
+    /// Gives the agent what its predecessor was given; returns whether it is in an episode
+    /// and the state it last published.
+    fn replay(&mut self, entries: &[ZoneJournalEntry]) -> (bool, Option<ZoneState>) {
+        let (mut in_episode, mut last_state) = (false, None);
+        for entry in entries.iter().filter_map(|e| e.entry.as_ref()) {
+            match entry {
+                Entry::EpisodeStarted(episode) => {
+                    self.agent.start_episode(*episode);
+                    in_episode = true;
+                }
+                Entry::Sensors(sensors) => {
+                    if let Some(state) = self.agent.on_sensors(sensors) {
+                        last_state = Some(state);
+                    }
+                }
+                Entry::Command(command) => {
+                    self.agent.on_command(command);
+                }
+                Entry::Acted(_) => {
+                    self.agent.actuation();
+                }
+            }
+        }
+        (in_episode, last_state)
+    }
+}
+
+/// Answers the current step's sensors: acts at once when its command is in, or when there
+/// is no command to wait for (`wait` is `None`: the held command or the schedule); otherwise
+/// returns when to act without it.
+fn answer(
+    agent: &mut JournaledAgent,
+    bus: &Bus,
+    field: &mut Option<FieldZone>,
+    wait: Option<Duration>,
+) -> Result<Option<Instant>> {
+    match wait {
+        Some(wait) if !agent.command_ready() => Ok(Some(Instant::now() + wait)),
+        _ => {
+            agent.act(bus, field)?;
+            Ok(None)
+        }
+    }
+}
+
+/// Zone `zone`'s agent as the swarm file configures it (its fall-back: the file's schedule).
+pub fn agent_of(swarm: &SwarmFile, run_id: &str, zone: u32) -> ZoneAgent {
+    ZoneAgent::new(ZoneAgentConfig {
+        run_id: run_id.to_string(),
+        zone,
+        fallback_after_steps: swarm.timeouts.fallback_after_steps,
+        schedule: swarm.zones.schedule,
+    })
+}
+
+/// What zone `zone`'s agent subscribes to (besides the liveliness tokens): its sensors, the
+/// commanding controller's commands to it and the episode, and nothing else (no shadow's
+/// commands: those are never applied).
+pub(crate) fn subscriptions(keys: &vavswarm_proto::Keys, zone: u32) -> [String; 3] {
+    [
+        keys.key(&Topic::ZoneSensors(zone)),
+        keys.key(&Topic::ZoneCommand(zone)),
+        keys.key(&Topic::Episode),
+    ]
+}
+
+pub fn run(swarm: &SwarmFile, run_dir: &Path, zone: u32, link: &super::Link) -> Result<()> {
+    let (run_id, mut bus, tx, events) = super::join(swarm, link)?;
+    for key in subscriptions(&bus.keys, zone) {
+        bus.subscribe(&key, tx.clone())?;
+    }
+    bus.watch_alive(tx)?;
+    let reads = swarm.has_site().then_some(Topic::ZoneReading(zone));
+    bus.declare_publishers(
+        [Topic::ZoneActuation(zone), Topic::ZoneState(zone)]
+            .into_iter()
+            .chain(reads),
+    )?;
+    bus.declare_alive(&Role::Zone(zone).name())?;
+
+    let (journal, given) = Journal::<ZoneJournalEntry>::open_if(
+        swarm.durable,
+        &run_dir.join(Role::Zone(zone).name()).join("journal.pb"),
+    )?;
+    let mut agent = JournaledAgent {
+        agent: agent_of(swarm, &run_id, zone),
+        journal,
+    };
+    // A zone restarted mid-episode is the agent that stopped; one that missed the episode's
+    // start joins the episode of the sensors.
+    let (mut in_episode, mut last_state) = agent.replay(&given);
+    if !given.is_empty() {
+        tracing::warn!(
+            entries = given.len(),
+            step = agent.current_step(),
+            "restarted: the agent was given its journal again"
+        );
+    }
+    // A gateway zone: its field device, polled on a timer of its own.
+    let mut field = if swarm.has_site() {
+        Some(FieldZone::of(swarm, &run_id, zone)?)
+    } else {
+        None
+    };
+    let node_dir = run_dir.join(Role::Zone(zone).name());
+    let controller_expected = swarm.controller.spec != ControllerSpec::None;
+    let controller = Role::Controller.name();
+    let mut presence = Presence::default();
+    // How long to wait for the step's command: not at all without a controller, or once it
+    // was seen leave for good (one not heard of yet, by a zone just started, is waited for).
+    let waits_for_command = |presence: &Presence| {
+        (controller_expected && presence.awaited(&controller))
+            .then(|| swarm.timeouts.command_wait())
+    };
+    // `last_state`: the state of the current step, to send again to a controller that starts
+    // again.
+    // Set while the current step waits for its command: act at this instant without one.
+    let mut deadline: Option<Instant> = None;
+    let mut last_heard = Instant::now();
+    loop {
+        if let Some(f) = field.as_mut()
+            && f.until_due().is_zero()
+        {
+            f.poll(&bus)?;
+        }
+        let wait = deadline
+            .map(|d| d.saturating_duration_since(Instant::now()))
+            .unwrap_or(IDLE_EXIT);
+        let poll_in = field.as_ref().map_or(IDLE_EXIT, FieldZone::until_due);
+        let event = match super::next_event(&events, wait.min(poll_in)) {
+            Ok(event) => {
+                last_heard = Instant::now();
+                event
+            }
+            // Only the device's poll is due.
+            Err(RecvTimeoutError::Timeout) if poll_in < wait => continue,
+            Err(RecvTimeoutError::Timeout) if deadline.is_some() => {
+                // No command in time: hold the last one, or fall back to the schedule.
+                if swarm.timeouts.waits == Waits::Presence {
+                    tracing::warn!(
+                        step = agent.current_step(),
+                        "the controller is alive but sent no command within timeouts.stall_s"
+                    );
+                }
+                agent.act(&bus, &mut field)?;
+                deadline = None;
+                continue;
+            }
+            Err(_) if last_heard.elapsed() >= IDLE_EXIT => {
+                tracing::warn!("nothing heard for {} s; exiting", IDLE_EXIT.as_secs());
+                if let Some(f) = field.as_mut() {
+                    f.stop(&node_dir)?;
+                }
+                return Ok(());
+            }
+            Err(_) => continue,
+        };
+        match event {
+            Incoming::Sensors(key_zone, sensors) if key_zone == zone => {
+                let again = sensors.header.as_ref().is_some_and(|h| {
+                    in_episode
+                        && h.episode == agent.episode()
+                        && Some(h.step) == agent.current_step()
+                });
+                if again {
+                    // The current step's sensors again (a plant that started again): the
+                    // same answers again, nothing counted twice.
+                    if let Some(state) = &last_state {
+                        bus.put(&Topic::ZoneState(zone), state)?;
+                    }
+                    if !agent.awaiting_actuation() {
+                        agent.act(&bus, &mut field)?;
+                    } else if deadline.is_none() {
+                        // Restarted before it acted on this step: as if the sensors were new.
+                        deadline =
+                            answer(&mut agent, &bus, &mut field, waits_for_command(&presence))?;
+                    }
+                    continue;
+                }
+                if !in_episode && let Some(h) = &sensors.header {
+                    agent.start_episode(h.episode)?;
+                    in_episode = true;
+                }
+                if deadline.is_some() {
+                    // A new step before the old one was answered: answer it first.
+                    agent.act(&bus, &mut field)?;
+                }
+                if let Some(state) = agent.on_sensors(&sensors)? {
+                    bus.put(&Topic::ZoneState(zone), &state)?;
+                    last_state = Some(state);
+                    deadline = answer(&mut agent, &bus, &mut field, waits_for_command(&presence))?;
+                }
+            }
+            Incoming::Command(key_zone, command) if key_zone == zone => {
+                let accepted = agent.on_command(&command)?;
+                if accepted && deadline.is_some() {
+                    agent.act(&bus, &mut field)?;
+                    deadline = None;
+                }
+            }
+            Incoming::Undecodable { key } => {
+                tracing::debug!(key, "undecodable message dropped");
+                agent.count_undecodable();
+            }
+            Incoming::Episode(e) => match e.kind() {
+                Kind::Start => {
+                    agent.start_episode(e.header.map(|h| h.episode).unwrap_or(0))?;
+                    in_episode = true;
+                }
+                Kind::Stop => {
+                    tracing::info!(counters = ?agent.counters(), "episode over");
+                    if let Some(f) = field.as_mut() {
+                        f.stop(&node_dir)?;
+                    }
+                    return Ok(());
+                }
+                // A stop request is the plant's to act on; its STOP follows.
+                Kind::Reset | Kind::Unspecified => {}
+            },
+            other => match presence.update(&other) {
+                // Nobody left to command this step: act now (held command or schedule).
+                Some(PresenceChange::Gone(node)) if node == controller && deadline.is_some() => {
+                    agent.act(&bus, &mut field)?;
+                    deadline = None;
+                }
+                // A controller that started again needs this step's state.
+                Some(PresenceChange::Arrived(node)) if node == controller && deadline.is_some() => {
+                    if let Some(state) = &last_state {
+                        bus.put(&Topic::ZoneState(zone), state)?;
+                    }
+                }
+                _ => {}
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use zenoh::key_expr::KeyExpr;
+
+    #[test]
+    fn no_zone_hears_a_shadow() {
+        let keys = vavswarm_proto::Keys::new("run-1").unwrap();
+        let shadows = KeyExpr::try_from(keys.all_shadows()).unwrap();
+        let commands = KeyExpr::try_from(keys.all_zones("command")).unwrap();
+        let a_shadow = keys.key(&Topic::ZoneShadow(2, "pid".into()));
+        assert!(shadows.intersects(&KeyExpr::try_from(a_shadow.as_str()).unwrap()));
+        assert!(
+            !commands.intersects(&shadows),
+            "the recorder tells them apart"
+        );
+        for zone in 0..6 {
+            for key in subscriptions(&keys, zone) {
+                let key = KeyExpr::try_from(key.as_str()).unwrap();
+                assert!(!key.intersects(&shadows), "zone {zone} hears {key}");
+            }
+        }
+        for key in [keys.all_alive(), keys.all_supervised()] {
+            assert!(!KeyExpr::try_from(key).unwrap().intersects(&shadows));
+        }
+    }
+}

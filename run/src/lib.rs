@@ -1,0 +1,11 @@
+//! One run's folder and console, shared by every command that runs something.
+//!
+//! - [`files`]: the run folder, files written whole or not at all, JSON, number formats.
+//! - [`steps`]: `steps.csv`, one row per control step.
+//! - [`console`]: logs and progress bars, on a terminal or in a log file.
+
+pub mod console;
+pub mod files;
+pub mod steps;
+
+pub use files::*;
