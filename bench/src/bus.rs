@@ -58,14 +58,14 @@ fn endpoint(port: u16) -> String {
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum EchoRole {
+pub(crate) enum EchoRole {
     Zone,
     Controller,
 }
 
 /// `vavswarm bench echo`: one answering process of `vavswarm bench bus`.
 #[derive(Args, Debug)]
-pub struct EchoArgs {
+pub(crate) struct EchoArgs {
     #[arg(value_enum)]
     role: EchoRole,
     #[arg(long)]
@@ -96,7 +96,7 @@ const PORT: u16 = 7447;
 /// host a's namespace with these (hidden) flags; there it plays the plant beside host a's
 /// router, and starts host b's router, zones and controller in host b's namespace.
 #[derive(Args, Debug, Default)]
-pub struct AcrossArgs {
+pub(crate) struct AcrossArgs {
     #[arg(long, hide = true)]
     across_b_namespace: Option<String>,
     #[arg(long, hide = true)]
@@ -110,7 +110,7 @@ pub struct AcrossArgs {
 
 impl AcrossArgs {
     /// Host a's part, when the flags say this process is it.
-    pub fn host_a(&self) -> Option<HostA> {
+    pub(crate) fn host_a(&self) -> Option<HostA> {
         Some(HostA {
             b_namespace: self.across_b_namespace.clone()?,
             a: self.across_a?,
@@ -123,7 +123,7 @@ impl AcrossArgs {
 /// One measurement across hosts a (the plant and its router, this process) and b (a router
 /// of its own, the zones and the controller), in their namespaces.
 #[derive(Debug, Clone)]
-pub struct HostA {
+pub(crate) struct HostA {
     b_namespace: String,
     a: Ipv4Addr,
     b: Ipv4Addr,
@@ -224,7 +224,7 @@ impl Drop for RouterB {
 /// One answering process: a zone turns sensors into a state and a command into an
 /// actuation; the controller answers the site and every zone's state of a step with one
 /// command per zone. Each waits with the swarm nodes' own `next_event`.
-pub fn echo(args: EchoArgs) -> Result<()> {
+pub(crate) fn echo(args: EchoArgs) -> Result<()> {
     vavswarm_node::exit_with_parent();
     let role = match args.role {
         EchoRole::Zone => SecurityRole::Zone,
@@ -343,7 +343,7 @@ fn across_hosts(zones: u32, hops: u64, rounds: u64, out: &Path) -> Result<Vec<Bu
 }
 
 /// Host a's part of `--hosts`, inside its namespace: one measurement, its report on stdout.
-pub fn run_host_a(across: &HostA, zones: u32, hops: u64, rounds: u64, out: &Path) -> Result<()> {
+pub(crate) fn run_host_a(across: &HostA, zones: u32, hops: u64, rounds: u64, out: &Path) -> Result<()> {
     std::fs::create_dir_all(out)?;
     let run = measure(BusMode::Router, zones, hops, rounds, out, Some(across))?;
     print_json(&run)
@@ -590,7 +590,7 @@ impl Plant {
 
 /// p50 and p99 of waits in seconds, in µs.
 #[derive(Debug, Serialize, Deserialize)]
-pub struct Waits {
+pub(crate) struct Waits {
     pub count: usize,
     pub p50_us: f64,
     pub p99_us: f64,
@@ -727,7 +727,7 @@ fn measure(
     })
 }
 
-pub fn run(zones: u32, hops: u64, rounds: u64, hosts: bool, out: &Path, json: bool) -> Result<()> {
+pub(crate) fn run(zones: u32, hops: u64, rounds: u64, hosts: bool, out: &Path, json: bool) -> Result<()> {
     if zones == 0 {
         bail!("--zones must be at least 1");
     }

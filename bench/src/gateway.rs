@@ -90,7 +90,7 @@ fn launch(swarm: &Path, out: &Path) -> Result<()> {
 
 /// Runs the bench: `steps` steps through `protocol` gateways against the emulator at `speed`,
 /// then the same day through the simulated swarm.
-pub fn run(protocol: &str, steps: u64, speed: f64, out: &Path, json: bool) -> Result<()> {
+pub(crate) fn run(protocol: &str, steps: u64, speed: f64, out: &Path, json: bool) -> Result<()> {
     if !matches!(protocol, "bacnet" | "modbus") {
         bail!("--protocol {protocol:?}: use bacnet or modbus");
     }

@@ -61,7 +61,7 @@ struct HostsBench {
     runs: Vec<HostsRun>,
 }
 
-pub fn run(end: MonthDay, out: &Path, json: bool) -> Result<()> {
+pub(crate) fn run(end: MonthDay, out: &Path, json: bool) -> Result<()> {
     let scenario = super::until(end);
     let _ = std::fs::remove_dir_all(out);
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;

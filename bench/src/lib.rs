@@ -1,10 +1,12 @@
 //! `vavswarm bench`: speed measured as ratios against a baseline in the same run.
 
-pub mod bus;
-pub mod gateway;
-pub mod hosts;
-pub mod starts;
-pub mod study;
+#![warn(unreachable_pub)]
+
+mod bus;
+mod gateway;
+mod hosts;
+mod starts;
+mod study;
 
 use std::path::PathBuf;
 use std::process::Command;

@@ -68,7 +68,7 @@ fn started_at(dir: &Path) -> Option<jiff::Timestamp> {
     line.split_whitespace().next()?.parse().ok()
 }
 
-pub fn run(
+pub(crate) fn run(
     bus: BusMode,
     launches: u64,
     at_once: u32,

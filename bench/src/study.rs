@@ -15,7 +15,7 @@ use vavswarm_lab::study::task::{self, RunMode};
 use vavswarm_run::{print_json, write_json};
 
 /// The goal of two jobs' throughput against one's.
-pub const GOAL_RATIO: f64 = 1.7;
+pub(crate) const GOAL_RATIO: f64 = 1.7;
 
 #[derive(Debug, Serialize)]
 struct StudyBench {
@@ -66,7 +66,7 @@ fn timed(study: &Study, dir: &Path, jobs: usize) -> Result<f64> {
     Ok(seconds)
 }
 
-pub fn run(tasks: u32, end: MonthDay, out: &Path, json: bool) -> Result<()> {
+pub(crate) fn run(tasks: u32, end: MonthDay, out: &Path, json: bool) -> Result<()> {
     if tasks < 2 {
         bail!("--tasks {tasks}: two jobs need at least 2 tasks to share");
     }

@@ -3,6 +3,8 @@
 //! (every controller on one scenario) and [`study`] (grids of swarm-file fields x seeds, here
 //! or on Slurm), with their tables and figures.
 
+#![warn(unreachable_pub)]
+
 pub mod compare;
 pub mod heat_transfer;
 pub mod simulate;

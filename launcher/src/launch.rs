@@ -208,7 +208,7 @@ fn spawn(node: &mut Node, logs: &Logs, bus: &Bus) -> Result<()> {
 /// The command that starts node `name` of a swarm: this executable with `args`, in a process
 /// group of its own, with the nodes' thread settings; stdin closed, stdout and stderr the
 /// caller's to set.
-pub fn node_command(name: &str, args: &[String]) -> Result<Command> {
+pub(crate) fn node_command(name: &str, args: &[String]) -> Result<Command> {
     node_command_in(None, name, args)
 }
 

@@ -2,7 +2,9 @@
 //! supervise them with their restart policies and report the run ([`launch`]); `vavswarm
 //! emulate` serves a scenario as field devices for a swarm to run against ([`emulate`]).
 
-pub mod emulate;
-pub mod launch;
+#![warn(unreachable_pub)]
 
-pub use launch::*;
+pub mod emulate;
+mod launch;
+
+pub use launch::{LaunchArgs, node_command_in, run};

@@ -276,7 +276,7 @@ impl StepGatherer {
     }
 }
 
-pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
+pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
     let mut controller = controller_of(swarm)?;
     let (mut journal, given) = Journal::<ControllerJournalEntry>::open_if(
         swarm.durable,

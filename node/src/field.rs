@@ -22,7 +22,7 @@ use crate::controller::quantiles_us;
 use vavswarm_swarm::SwarmFile;
 
 /// Zone `zone`'s field device and its gateway.
-pub struct FieldZone {
+pub(crate) struct FieldZone {
     zone: u32,
     run_id: String,
     gateway: Gateway<AnyDevice>,
@@ -55,7 +55,7 @@ struct GatewayReport<'a> {
 
 impl FieldZone {
     /// The gateway of zone `zone`'s device, as the swarm file configures it.
-    pub fn of(swarm: &SwarmFile, run_id: &str, zone: u32) -> Result<FieldZone> {
+    pub(crate) fn of(swarm: &SwarmFile, run_id: &str, zone: u32) -> Result<FieldZone> {
         let device = swarm
             .zones
             .devices
@@ -84,7 +84,7 @@ impl FieldZone {
 
     /// Polls the device, toggles the heartbeat, retries a write that did not go through, and
     /// publishes what it read (or that it is offline).
-    pub fn poll(&mut self, bus: &Bus) -> Result<()> {
+    pub(crate) fn poll(&mut self, bus: &Bus) -> Result<()> {
         self.next_poll = Instant::now() + self.gateway.config().poll_interval();
         let was_online = self.gateway.is_online();
         let started = Instant::now();
@@ -159,7 +159,7 @@ impl FieldZone {
     /// Carries the zone agent's actuation to the device: its set points; or, once the agent
     /// follows its fall-back schedule (no controller), what `on_controller_lost` says:
     /// hand the device back to its own program (the default), or write the schedule.
-    pub fn apply(&mut self, actuation: &ZoneActuation) {
+    pub(crate) fn apply(&mut self, actuation: &ZoneActuation) {
         let setpoints = Setpoints {
             heating_c: actuation.heating_setpoint_c,
             cooling_c: actuation.cooling_setpoint_c,
@@ -187,7 +187,7 @@ impl FieldZone {
 
     /// Gives back every command slot this node wrote and writes `gateway.json` into
     /// `node_dir`.
-    pub fn stop(&mut self, node_dir: &Path) -> Result<()> {
+    pub(crate) fn stop(&mut self, node_dir: &Path) -> Result<()> {
         let still_held = match self.rt.block_on(self.gateway.relinquish_all()) {
             Ok(()) => Vec::new(),
             Err(e) => {
@@ -207,7 +207,7 @@ impl FieldZone {
     }
 
     /// How long until the next poll.
-    pub fn until_due(&self) -> Duration {
+    pub(crate) fn until_due(&self) -> Duration {
         self.next_poll.saturating_duration_since(Instant::now())
     }
 }

@@ -13,7 +13,7 @@ use anyhow::{Context, Result};
 use vavswarm_proto::Message;
 
 /// A journal of messages `M`, open for appending (or off: it keeps nothing).
-pub struct Journal<M> {
+pub(crate) struct Journal<M> {
     file: Option<(PathBuf, BufWriter<File>)>,
     _message: PhantomData<M>,
 }
@@ -21,7 +21,7 @@ pub struct Journal<M> {
 impl<M: Message + Default> Journal<M> {
     /// The journal at `path` if `on` (see [`Journal::open`]), else one that keeps nothing
     /// (a swarm file with `durable = false`).
-    pub fn open_if(on: bool, path: &Path) -> Result<(Journal<M>, Vec<M>)> {
+    pub(crate) fn open_if(on: bool, path: &Path) -> Result<(Journal<M>, Vec<M>)> {
         if on {
             Journal::open(path)
         } else {
@@ -36,7 +36,7 @@ impl<M: Message + Default> Journal<M> {
     }
 
     /// Opens (or creates) the journal at `path`; returns it with the messages already in it.
-    pub fn open(path: &Path) -> Result<(Journal<M>, Vec<M>)> {
+    pub(crate) fn open(path: &Path) -> Result<(Journal<M>, Vec<M>)> {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir)
                 .with_context(|| format!("cannot create {}", dir.display()))?;
@@ -69,7 +69,7 @@ impl<M: Message + Default> Journal<M> {
     }
 
     /// Appends `message` and hands it to the kernel (it survives the process, not the machine).
-    pub fn append(&mut self, message: &M) -> Result<()> {
+    pub(crate) fn append(&mut self, message: &M) -> Result<()> {
         let Some((path, file)) = self.file.as_mut() else {
             return Ok(());
         };

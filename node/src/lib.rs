@@ -1,19 +1,21 @@
 //! The swarm's node processes. Each reads the resolved swarm file, joins the bus, and loops
 //! over typed events handing each to the plain-Rust logic of `vavswarm-agents`.
 
+#![warn(unreachable_pub)]
+
 pub mod bus;
-pub mod controller;
+mod controller;
 pub mod cpu;
 pub mod direct;
-pub mod field;
-pub mod journal;
-pub mod plant;
-pub mod recorder;
+mod field;
+mod journal;
+mod plant;
+mod recorder;
 pub mod router;
-pub mod shadows;
-pub mod site;
+mod shadows;
+mod site;
 pub mod step;
-pub mod zone;
+mod zone;
 
 use std::collections::BTreeSet;
 use std::path::PathBuf;

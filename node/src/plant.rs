@@ -497,7 +497,7 @@ pub(crate) fn publishes(zones: u32) -> impl Iterator<Item = Topic> {
 }
 
 /// Runs the plant node until the episode ends; writes `plant.json` into `run_dir`.
-pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
+pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
     let (journal, replay) = Journal::<PlantJournalStep>::open_if(
         swarm.durable,
         &run_dir.join("plant").join("journal.pb"),

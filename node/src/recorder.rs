@@ -55,7 +55,7 @@ fn kpi_config(swarm: &SwarmFile) -> KpiConfig {
 
 /// What the recorder does with each record, bus or no bus: the KPIs, the reward column and
 /// `steps.csv`; at the end, `summary.json`.
-pub struct RecordSink {
+pub(crate) struct RecordSink {
     run_id: String,
     csv: StepsCsv,
     step_reward: RecordReward,
@@ -68,7 +68,7 @@ pub struct RecordSink {
 
 impl RecordSink {
     /// A sink writing `steps.csv` into `run_dir`.
-    pub fn new(swarm: &SwarmFile, run_id: &str, run_dir: &Path) -> Result<Self> {
+    pub(crate) fn new(swarm: &SwarmFile, run_id: &str, run_dir: &Path) -> Result<Self> {
         let csv = StepsCsv::create(&run_dir.join("steps.csv"), swarm.zones.count)?;
         Ok(RecordSink {
             run_id: run_id.to_string(),
@@ -81,13 +81,8 @@ impl RecordSink {
         })
     }
 
-    /// Records sunk so far.
-    pub fn steps(&self) -> u64 {
-        self.kpis.steps()
-    }
-
     /// Adds one record: duplicates and strangers are counted by the KPIs, not written.
-    pub fn add(&mut self, record: &StepRecord) -> Result<()> {
+    pub(crate) fn add(&mut self, record: &StepRecord) -> Result<()> {
         if !self.kpis.add(record) {
             return Ok(());
         }
@@ -106,7 +101,7 @@ impl RecordSink {
     /// Flushes `steps.csv` and writes `summary.json` into `run_dir`: the KPIs of the records
     /// it holds, which of the episode's `total` steps it does not (`missing`, as ranges), and
     /// the shadows' agreement if there are shadows.
-    pub fn finish(
+    pub(crate) fn finish(
         mut self,
         run_dir: &Path,
         undecodable: u64,
@@ -348,7 +343,7 @@ fn ack_interval(backlog_steps: u32) -> u64 {
     (u64::from(backlog_steps) / 4).clamp(1, ACK_EVERY)
 }
 
-pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
+pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
     let (run_id, mut bus, tx, events) = super::join(swarm, link)?;
     let mut store = RecordStore::open(swarm, &run_id, run_dir)?;
     if store.next > 0 {

@@ -69,7 +69,7 @@ fn finish(run_dir: &Path, shadows: &mut [Shadow]) -> Result<()> {
     write_json(&run_dir.join("shadows.json"), &report)
 }
 
-pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
+pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
     let mut shadows = shadows_of(swarm)?;
     let (run_id, mut bus, tx, events) = super::join(swarm, link)?;
     let mut gatherer = StepGatherer::new(swarm, &run_id, false);

@@ -38,7 +38,7 @@ const SITE_POLL: Duration = Duration::from_millis(20);
 
 /// The calendar the controllers see: the building's work days and holidays.
 #[derive(Debug, Clone)]
-pub struct Calendar {
+pub(crate) struct Calendar {
     work_days: Vec<u32>,
     holidays: Vec<(i16, i8, i8)>,
     step_hours: f64,
@@ -46,7 +46,7 @@ pub struct Calendar {
 
 impl Calendar {
     /// The swarm file's calendar.
-    pub fn of(swarm: &SwarmFile) -> Result<Calendar> {
+    pub(crate) fn of(swarm: &SwarmFile) -> Result<Calendar> {
         Ok(Calendar {
             work_days: swarm.site.work_days.iter().map(|d| d.wire()).collect(),
             holidays: swarm.site.holiday_dates()?,
@@ -56,7 +56,7 @@ impl Calendar {
 
     /// The step calendar of a local date and time. A day that is not a work day (nor a
     /// weekend, which the controllers know as such) is marked a holiday.
-    pub fn at(&self, t: DateTime) -> SimTime {
+    pub(crate) fn at(&self, t: DateTime) -> SimTime {
         let weekday = match t.weekday() {
             jiff::civil::Weekday::Monday => Weekday::Mon,
             jiff::civil::Weekday::Tuesday => Weekday::Tue,
@@ -87,7 +87,7 @@ impl Calendar {
 
     /// The date and time `hours` after 1 January 00:00 of the simulation's year (a device
     /// clock's reading).
-    pub fn sim_datetime(hours: f64) -> Result<DateTime> {
+    pub(crate) fn sim_datetime(hours: f64) -> Result<DateTime> {
         let start = DateTime::new(RUN_YEAR as i16, 1, 1, 0, 0, 0, 0)?;
         let seconds = (hours * 3600.0).round() as i64;
         Ok(start.checked_add(jiff::SignedDuration::from_secs(seconds))?)
@@ -96,7 +96,7 @@ impl Calendar {
 
 /// The weather file's hours: outdoor conditions where the site device has none.
 #[derive(Debug, Default)]
-pub struct WeatherHours {
+pub(crate) struct WeatherHours {
     /// (month, day, hour 0-23) -> (dry-bulb °C, RH %).
     hours: BTreeMap<(u8, u8, u8), (f64, f64)>,
 }
@@ -117,7 +117,7 @@ struct EpwRow(
 
 impl WeatherHours {
     /// Reads the EPW of `location` (decompressed into `dir` if it is a shipped one).
-    pub fn load(location: &str, dir: &Path) -> Result<WeatherHours> {
+    pub(crate) fn load(location: &str, dir: &Path) -> Result<WeatherHours> {
         let weather = Weather::resolve(location)?;
         let path = weather.write_epw(dir)?;
         let file = std::fs::File::open(&path)
@@ -148,7 +148,7 @@ impl WeatherHours {
     }
 
     /// The conditions of the hour `t` falls in (29 February: the 28th's).
-    pub fn at(&self, t: &SimTime) -> Option<(f64, f64)> {
+    pub(crate) fn at(&self, t: &SimTime) -> Option<(f64, f64)> {
         let hour = t.hour_of_day.floor().clamp(0.0, 23.0) as u8;
         let day = if t.month == 2 && t.day == 29 {
             28
@@ -425,7 +425,7 @@ fn planned_steps(swarm: &SwarmFile) -> u64 {
 }
 
 /// Runs the site node until the episode ends; writes `plant.json` and `site.json`.
-pub fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
+pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
     let (run_id, mut bus, tx, events) = super::join(swarm, link)?;
     bus.subscribe(&bus.keys.all_zones("actuation"), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx.clone())?;

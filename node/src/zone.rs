@@ -126,7 +126,7 @@ fn answer(
 }
 
 /// Zone `zone`'s agent as the swarm file configures it (its fall-back: the file's schedule).
-pub fn agent_of(swarm: &SwarmFile, run_id: &str, zone: u32) -> ZoneAgent {
+pub(crate) fn agent_of(swarm: &SwarmFile, run_id: &str, zone: u32) -> ZoneAgent {
     ZoneAgent::new(ZoneAgentConfig {
         run_id: run_id.to_string(),
         zone,
@@ -146,7 +146,7 @@ pub(crate) fn subscriptions(keys: &vavswarm_proto::Keys, zone: u32) -> [String; 
     ]
 }
 
-pub fn run(swarm: &SwarmFile, run_dir: &Path, zone: u32, link: &super::Link) -> Result<()> {
+pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, zone: u32, link: &super::Link) -> Result<()> {
     let (run_id, mut bus, tx, events) = super::join(swarm, link)?;
     for key in subscriptions(&bus.keys, zone) {
         bus.subscribe(&key, tx.clone())?;

@@ -4,8 +4,13 @@
 //! - [`steps`]: `steps.csv`, one row per control step.
 //! - [`console`]: logs and progress bars, on a terminal or in a log file.
 
+#![warn(unreachable_pub)]
+
 pub mod console;
-pub mod files;
+mod files;
 pub mod steps;
 
-pub use files::*;
+pub use files::{
+    absolute, default_run_dir, percentile, print_json, read_json, thousands, write_json,
+    write_whole,
+};

@@ -12,6 +12,8 @@
 //! launcher and `vavswarm join` use these pieces when a swarm spans hosts; a swarm on one
 //! host stays on plain loopback TCP.
 
+#![warn(unreachable_pub)]
+
 pub mod acl;
 pub mod certs;
 pub mod usrpwd;

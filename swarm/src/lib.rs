@@ -7,9 +7,14 @@
 //!   each and the role their certificate and the access control know them by.
 //! - [`controllers`]: the controller kinds, each one descriptor in one table.
 
-pub mod controllers;
-pub mod file;
-pub mod topology;
+#![warn(unreachable_pub)]
 
-pub use file::*;
+pub mod controllers;
+mod file;
+mod topology;
+
+pub use file::{
+    BusConfig, BusMode, ClockSource, ControllerSection, Device, Host, NamedController, Restart,
+    SwarmFile, Waits, Weekday,
+};
 pub use topology::{NodeKind, Role};

@@ -4,5 +4,7 @@
 //! - [`probe`]: one zenoh session with the swarm's security settings, as a process of its own
 //!   (`vavswarm bench zenoh-probe`), for the sessions inside those namespaces.
 
+#![warn(unreachable_pub)]
+
 pub mod netns;
 pub mod probe;

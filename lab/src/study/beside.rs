@@ -15,14 +15,14 @@ use vavswarm_swarm::SwarmFile;
 
 /// What `--beside` and `--beside-controllers` ask for.
 #[derive(Debug, Clone)]
-pub struct Wanted {
+pub(super) struct Wanted {
     pub folder: PathBuf,
     /// Only these controllers, by name; empty for all.
     pub controllers: Vec<String>,
 }
 
 impl Wanted {
-    pub fn new(folder: &Path, controllers: &[String]) -> Wanted {
+    pub(super) fn new(folder: &Path, controllers: &[String]) -> Wanted {
         Wanted {
             folder: folder.to_path_buf(),
             controllers: controllers.to_vec(),
@@ -32,7 +32,7 @@ impl Wanted {
 
 /// The comparison's rows, as `compare.json` has them.
 #[derive(Debug, Clone, Serialize)]
-pub struct Beside {
+pub(super) struct Beside {
     /// The comparison folder, absolute.
     pub folder: PathBuf,
     pub controllers: Vec<Controller>,
@@ -40,7 +40,7 @@ pub struct Beside {
 
 /// One controller of the comparison: its seeds' mean and half range of each figure.
 #[derive(Debug, Clone, Serialize)]
-pub struct Controller {
+pub(super) struct Controller {
     pub name: String,
     /// The building's schedule, the baseline every saving is against: listed, not drawn.
     pub baseline: bool,
@@ -72,7 +72,7 @@ struct JsonSpread {
 
 impl Beside {
     /// The controllers that save against the schedule: what the figure and the fronts show.
-    pub fn saving(&self) -> impl Iterator<Item = &Controller> {
+    pub(super) fn saving(&self) -> impl Iterator<Item = &Controller> {
         self.controllers.iter().filter(|c| !c.baseline)
     }
 }
@@ -88,7 +88,7 @@ impl JsonSpread {
 
 /// Reads the comparison in `dir` and checks that it ran the scenario every point of the study
 /// trains in: a saving is against that scenario's schedule year.
-pub fn load(wanted: &Wanted, study: &Study) -> Result<Beside> {
+pub(super) fn load(wanted: &Wanted, study: &Study) -> Result<Beside> {
     let folder = vavswarm_run::absolute(&wanted.folder)?;
     let what = || format!("--beside {}", folder.display());
     let json = folder.join("compare.json");
@@ -180,7 +180,7 @@ fn front_names(
 
 /// The Markdown below the study's table: the comparison's rows, and each band's front over
 /// them and the study's trained points (`rows`, with their labels).
-pub fn markdown(beside: &Beside, rows: &[(&str, &Row)]) -> String {
+pub(super) fn markdown(beside: &Beside, rows: &[(&str, &Row)]) -> String {
     let mut t = format!(
         "\nBeside them, the comparison in {} (frozen controllers of the same scenario):\n\n\
          | controller | seeds | saving % | outside 71-74 °F % | outside 68-77 °F % | K·h per zone |\n\

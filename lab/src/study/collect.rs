@@ -18,7 +18,7 @@ use vavswarm_run::{thousands, write_json, write_whole};
 
 /// A figure over seeds.
 #[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct Stat {
+pub(super) struct Stat {
     pub mean: f64,
     /// Half the range over seeds (0 with one seed).
     pub half_range: f64,
@@ -59,7 +59,7 @@ impl Stat {
 
 /// One point in one location.
 #[derive(Debug, Clone, Serialize)]
-pub struct Row {
+pub(super) struct Row {
     pub point: String,
     /// The fields the point sets, by path.
     pub values: serde_json::Map<String, serde_json::Value>,
@@ -96,14 +96,14 @@ pub struct Row {
 
 /// A point x seed without its evaluation.
 #[derive(Debug, Clone, Serialize, PartialEq, Eq)]
-pub struct Missing {
+pub(super) struct Missing {
     pub point: String,
     pub seed: u64,
 }
 
 /// The whole result.
 #[derive(Debug, Clone, Serialize)]
-pub struct Table {
+pub(super) struct Table {
     pub name: String,
     pub epochs: u32,
     pub seeds: Vec<u64>,
@@ -132,7 +132,7 @@ pub(super) fn csv_text(w: csv::Writer<Vec<u8>>) -> Result<String> {
 /// An operating point and the row chosen for it: the point whose mean CCR at its training
 /// location is nearest the one aimed at (`None` while no point is evaluated).
 #[derive(Debug, Clone, Serialize)]
-pub struct Chosen {
+pub(super) struct Chosen {
     pub wanted: OperatingPoint,
     /// Index into [`Table::rows`].
     pub row: Option<usize>,
@@ -397,7 +397,7 @@ const METRICS: [Metric; 13] = [
 ];
 
 /// Reads every finished task of the study in `out`, and the comparison in `beside` if given.
-pub fn collect(study: &Study, out: &Path, beside: Option<&beside::Wanted>) -> Result<Table> {
+pub(super) fn collect(study: &Study, out: &Path, beside: Option<&beside::Wanted>) -> Result<Table> {
     let beside = beside.map(|w| beside::load(w, study)).transpose()?;
     let mut rows = Vec::new();
     let mut missing = Vec::new();
@@ -553,7 +553,7 @@ fn show_paper(key: &str, v: Option<f64>) -> String {
 }
 
 /// The Markdown table: a row per point and location, the paper's figures right of ours.
-pub fn markdown(table: &Table) -> String {
+pub(super) fn markdown(table: &Table) -> String {
     let paper = paper_metrics(table);
     let labels = has_paper_labels(table);
     let mut head = vec!["point".to_string()];
@@ -632,7 +632,7 @@ pub(super) fn csv_number(v: f64) -> String {
 
 /// The CSV table: a column per field the points set, then mean and half range of each
 /// figure, then the paper's.
-pub fn csv(table: &Table) -> Result<String> {
+pub(super) fn csv(table: &Table) -> Result<String> {
     let paper = paper_metrics(table);
     let labels = has_paper_labels(table);
     let mut head: Vec<String> = vec!["point".into()];
@@ -686,7 +686,7 @@ pub fn csv(table: &Table) -> Result<String> {
 }
 
 /// Writes the tables and figures into `out`; returns the Markdown table.
-pub fn write(study: &Study, table: &Table, out: &Path) -> Result<String> {
+pub(super) fn write(study: &Study, table: &Table, out: &Path) -> Result<String> {
     let write_text = |name: &str, text: &str| write_whole(&out.join(name), text.as_bytes());
     let md = markdown(table);
     write_text("study.md", &md)?;

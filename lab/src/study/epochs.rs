@@ -15,7 +15,7 @@ use crate::compare::CONVERGED_WITHIN;
 /// One training epoch of one point, over the seeds that have it (each task's
 /// `train/epochs.json`, written by `vavswarm train`): the run under training, exploring.
 #[derive(Debug, Clone, Serialize)]
-pub struct EpochRow {
+pub(super) struct EpochRow {
     pub point: String,
     pub epoch: u32,
     /// The seeds that trained this epoch.
@@ -79,7 +79,7 @@ pub(super) fn over_epochs(study: &Study, out: &Path) -> Vec<EpochRow> {
 
 /// The fewest epochs a study trains for its table to say how training settled: with fewer,
 /// the last half is too short to call settled.
-pub const SETTLING_EPOCHS: u32 = 10;
+pub(super) const SETTLING_EPOCHS: u32 = 10;
 
 /// How one point's training settled, from its epochs' means over seeds. Settled means the
 /// mean over the last half of the epochs; the paper's "reaches the same reward level" is the
@@ -87,7 +87,7 @@ pub const SETTLING_EPOCHS: u32 = 10;
 /// whether that half still drifts. The mean over seeds is smoother than any one seed, so
 /// each seed's own epochs are settled too, against its own level.
 #[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct Settling {
+pub(super) struct Settling {
     pub point: String,
     /// Seeds behind the epochs (the fewest over the epochs).
     pub seeds: usize,
@@ -111,7 +111,7 @@ pub struct Settling {
 
 /// One seed's [`Level`].
 #[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct SeedLevel {
+pub(super) struct SeedLevel {
     pub seed: u64,
     #[serde(flatten)]
     pub level: Level,
@@ -120,7 +120,7 @@ pub struct SeedLevel {
 /// Where a reward per epoch settled: the mean of its last half and how the epochs reached
 /// and held it.
 #[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct Level {
+pub(super) struct Level {
     /// Mean reward per step over the last half.
     pub reward: f64,
     /// The first epoch whose reward is within 5 % of `reward`.
@@ -308,7 +308,7 @@ pub(super) fn settling_markdown(settling: &[Settling]) -> String {
 }
 
 /// `epochs.csv`: a row per point and epoch.
-pub fn csv(rows: &[EpochRow]) -> Result<String> {
+pub(super) fn csv(rows: &[EpochRow]) -> Result<String> {
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record([
         "point",

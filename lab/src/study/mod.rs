@@ -7,11 +7,11 @@
 
 mod beside;
 use beside::Wanted;
-pub mod collect;
-pub mod epochs;
+mod collect;
+mod epochs;
 pub mod file;
 pub mod local;
-pub mod slurm;
+mod slurm;
 pub mod task;
 
 use std::path::{Path, PathBuf};

@@ -12,7 +12,7 @@ use super::task::RunMode;
 
 /// What each array task asks of the cluster.
 #[derive(Debug, Clone, Default)]
-pub struct Resources {
+pub(super) struct Resources {
     /// The array's `%K` limit: at most this many tasks at once (none: the cluster decides).
     pub jobs: Option<usize>,
     pub cpus_per_task: u32,
@@ -24,7 +24,7 @@ pub struct Resources {
 }
 
 /// `0-3,5,7-9`: the indices as Slurm's `--array` ranges.
-pub fn array_ranges(indices: &[usize]) -> String {
+pub(super) fn array_ranges(indices: &[usize]) -> String {
     let mut sorted = indices.to_vec();
     sorted.sort_unstable();
     sorted.dedup();
@@ -74,7 +74,7 @@ fn shell_word(path: &Path) -> Result<String> {
 }
 
 /// The job script for the tasks `todo` of `study` in `out`, run as `exe` from `cwd`.
-pub fn script(
+pub(super) fn script(
     study: &Study,
     out: &Path,
     todo: &[usize],
@@ -152,7 +152,7 @@ pub fn script(
 }
 
 /// Writes the script to `<out>/slurm/<name>.sbatch` and returns its path.
-pub fn write(study: &Study, out: &Path, script: &str) -> Result<PathBuf> {
+pub(super) fn write(study: &Study, out: &Path, script: &str) -> Result<PathBuf> {
     let dir = out.join("slurm");
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let path = dir.join(format!("{}.sbatch", study.name));
@@ -162,7 +162,7 @@ pub fn write(study: &Study, out: &Path, script: &str) -> Result<PathBuf> {
 
 /// `sbatch` on the script: with `wait`, it returns once the job has ended (`sbatch --wait`),
 /// `watch` called meanwhile. Returns the job id.
-pub fn submit(
+pub(super) fn submit(
     path: &Path,
     wait: bool,
     watch: impl FnOnce(&mut dyn FnMut() -> bool),
