@@ -343,7 +343,13 @@ fn across_hosts(zones: u32, hops: u64, rounds: u64, out: &Path) -> Result<Vec<Bu
 }
 
 /// Host a's part of `--hosts`, inside its namespace: one measurement, its report on stdout.
-pub(crate) fn run_host_a(across: &HostA, zones: u32, hops: u64, rounds: u64, out: &Path) -> Result<()> {
+pub(crate) fn run_host_a(
+    across: &HostA,
+    zones: u32,
+    hops: u64,
+    rounds: u64,
+    out: &Path,
+) -> Result<()> {
     std::fs::create_dir_all(out)?;
     let run = measure(BusMode::Router, zones, hops, rounds, out, Some(across))?;
     print_json(&run)
@@ -727,7 +733,14 @@ fn measure(
     })
 }
 
-pub(crate) fn run(zones: u32, hops: u64, rounds: u64, hosts: bool, out: &Path, json: bool) -> Result<()> {
+pub(crate) fn run(
+    zones: u32,
+    hops: u64,
+    rounds: u64,
+    hosts: bool,
+    out: &Path,
+    json: bool,
+) -> Result<()> {
     if zones == 0 {
         bail!("--zones must be at least 1");
     }

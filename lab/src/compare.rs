@@ -50,14 +50,14 @@ pub struct CompareArgs {
     pub locations: Vec<String>,
     /// Which training epochs' checkpoints keep the replay buffer.
     #[arg(long, value_enum, default_value_t = train::KeepReplay::All)]
-    pub keep_replay: train::KeepReplay,
+    pub(crate) keep_replay: train::KeepReplay,
     #[command(flatten)]
-    pub run: train::RunOptions,
+    pub(crate) run: train::RunOptions,
 }
 
 /// A figure over seeds: their mean and half their range (0 with one seed).
 #[derive(Debug, Clone, Copy, Serialize)]
-pub struct Spread {
+pub(crate) struct Spread {
     pub mean: f64,
     pub half_range: f64,
 }
@@ -113,7 +113,7 @@ impl Spread {
 
 /// One row of our table.
 #[derive(Debug, Serialize)]
-pub struct Row {
+pub(crate) struct Row {
     /// The entry's name.
     pub controller: String,
     /// Its kind (the paper's row of that kind goes beside it).

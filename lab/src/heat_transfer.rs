@@ -17,20 +17,20 @@ use vavswarm_run::{thousands, write_json};
 
 /// The paper's figures (Table "Heat Transfer Test in Open and Close Offices").
 #[derive(Debug, Clone, Serialize)]
-pub struct PaperFigures {
+pub(crate) struct PaperFigures {
     pub energy_mj: f64,
     pub mean_temperature_f: f64,
     pub delta_t_f: f64,
     pub variance_f2: f64,
 }
 
-pub const PAPER_CLOSED: PaperFigures = PaperFigures {
+pub(crate) const PAPER_CLOSED: PaperFigures = PaperFigures {
     energy_mj: 223_151.0,
     mean_temperature_f: 69.5,
     delta_t_f: 1.22,
     variance_f2: 0.69,
 };
-pub const PAPER_OPEN: PaperFigures = PaperFigures {
+pub(crate) const PAPER_OPEN: PaperFigures = PaperFigures {
     energy_mj: 212_233.0,
     mean_temperature_f: 69.45,
     delta_t_f: 0.47,
@@ -44,8 +44,8 @@ pub struct HeatTransferTable {
     pub open: BaselineReport,
     /// How much more HVAC electricity the closed office uses than the open one, %.
     pub closed_more_pct: f64,
-    pub paper_closed: PaperFigures,
-    pub paper_open: PaperFigures,
+    pub(crate) paper_closed: PaperFigures,
+    pub(crate) paper_open: PaperFigures,
     pub paper_closed_more_pct: f64,
 }
 

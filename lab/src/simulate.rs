@@ -35,7 +35,7 @@ const J_PER_MJ: f64 = 1e6;
 
 /// HVAC electricity of a run, MJ.
 #[derive(Debug, Clone, Serialize)]
-pub struct EnergyMj {
+pub(crate) struct EnergyMj {
     pub hvac: f64,
     pub heating: f64,
     pub cooling: f64,
@@ -46,7 +46,7 @@ pub struct EnergyMj {
 
 /// One zone's figures.
 #[derive(Debug, Clone, Serialize)]
-pub struct ZoneFigure {
+pub(crate) struct ZoneFigure {
     pub name: String,
     pub floor_area_m2: f64,
     pub mean_temperature_f: f64,
@@ -62,10 +62,10 @@ pub struct BaselineReport {
     pub days: u32,
     pub steps: u64,
     pub steps_per_hour: u32,
-    pub energy_mj: EnergyMj,
+    pub(crate) energy_mj: EnergyMj,
     /// HVAC electricity per floor area, kWh/m².
     pub energy_kwh_per_m2: f64,
-    pub zones: Vec<ZoneFigure>,
+    pub(crate) zones: Vec<ZoneFigure>,
     /// Mean zone temperature over zones and steps, °F.
     pub mean_temperature_f: f64,
     /// Mean instantaneous spread between the warmest and the coldest zone, °F.
@@ -195,7 +195,7 @@ pub fn simulate(
 }
 
 /// [`simulate`] with a progress bar of the caller's.
-pub fn simulate_with(
+pub(crate) fn simulate_with(
     engine: &Engine,
     scenario: &Scenario,
     control: Control,
@@ -301,7 +301,7 @@ pub fn write_baseline(out: &Path, report: &BaselineReport) -> Result<()> {
 }
 
 /// The headline figures of a baseline as (name, value, unit).
-pub fn baseline_figures(r: &BaselineReport) -> Vec<(&'static str, f64, &'static str)> {
+pub(crate) fn baseline_figures(r: &BaselineReport) -> Vec<(&'static str, f64, &'static str)> {
     vec![
         ("hvac_electricity", r.energy_mj.hvac, "MJ"),
         ("heating_electricity", r.energy_mj.heating, "MJ"),

@@ -38,15 +38,15 @@ pub struct TrainArgs {
     pub out: Option<PathBuf>,
     /// Which epochs' checkpoints keep the replay buffer.
     #[arg(long, value_enum, default_value_t = KeepReplay::All)]
-    pub keep_replay: KeepReplay,
+    pub(crate) keep_replay: KeepReplay,
     #[command(flatten)]
-    pub run: RunOptions,
+    pub(crate) run: RunOptions,
 }
 
 /// Which epochs' checkpoints keep the DQN's replay buffer (15 MB for a year of six zones,
 /// the largest file of a checkpoint).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
-pub enum KeepReplay {
+pub(crate) enum KeepReplay {
     /// Every epoch's: training can start again from any of them as it was.
     #[default]
     All,
@@ -70,12 +70,12 @@ pub struct EvaluateArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     #[command(flatten)]
-    pub run: RunOptions,
+    pub(crate) run: RunOptions,
 }
 
 /// How the runs of train, evaluate and compare are shown.
 #[derive(Args, Debug, Clone)]
-pub struct RunOptions {
+pub(crate) struct RunOptions {
     /// First day of the week shown in each run's monitor figure (MM-DD; default: the
     /// second week of the run period).
     #[arg(long)]
@@ -105,7 +105,7 @@ pub(crate) fn finished(dir: &Path) -> bool {
 
 /// What one launch measured (from its summary.json and controller.json).
 #[derive(Debug, Clone, Serialize)]
-pub struct RunFigures {
+pub(crate) struct RunFigures {
     pub run_folder: PathBuf,
     pub hvac_mj: f64,
     pub saving_pct: Option<f64>,

@@ -456,7 +456,7 @@ pub fn run(args: &EmulateArgs) -> Result<()> {
 }
 
 /// The point maps of the emulated devices, as shipped in `examples/swarms/points/`.
-pub const POINT_MAPS: [(&str, &str); 3] = [
+pub(crate) const POINT_MAPS: [(&str, &str); 3] = [
     (
         "emulated-zone-bacnet.csv",
         include_str!("../../examples/swarms/points/emulated-zone-bacnet.csv"),

@@ -20,7 +20,7 @@ pub struct ProcessCpu {
 
 impl ProcessCpu {
     /// This process's figures, if `/proc` has them.
-    pub fn of_this_process() -> Option<ProcessCpu> {
+    pub(crate) fn of_this_process() -> Option<ProcessCpu> {
         let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
         let mut cpu = parse_stat(&stat)?;
         // Per-thread counts: the process-wide lines of /proc/self/status count only the

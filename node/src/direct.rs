@@ -33,7 +33,7 @@ struct Ask {
 }
 
 /// What the controller thread hands back: the controller, its decide and learning times, µs.
-pub type Finished = (Box<dyn Controller>, Vec<f64>, Vec<f64>);
+pub(crate) type Finished = (Box<dyn Controller>, Vec<f64>, Vec<f64>);
 
 /// The controller on its own thread: it answers an [`Ask`] at once, then runs its
 /// `after_decision` (learning) while the plant simulates; the next ask waits for it. Both

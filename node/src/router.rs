@@ -44,7 +44,7 @@ pub fn guard(
 
 /// Runs host `name`'s router, linked to the coordinator's, until this process is stopped
 /// (its launcher kills it once the host's nodes are done, and it ends with its launcher).
-pub fn run(swarm: &SwarmFile, name: &str) -> Result<()> {
+pub(crate) fn run(swarm: &SwarmFile, name: &str) -> Result<()> {
     let Some(host) = swarm.hosts.iter().find(|h| h.name == name) else {
         bail!("--host {name:?} is not one of the swarm file's [[hosts]]")
     };

@@ -53,12 +53,12 @@ pub struct PlantReport {
 pub const EPISODE: u32 = 1;
 
 /// Whether a step starts in the paper's working hours (weekdays 08:00 to 17:00).
-pub fn working_hours(time: &PlantTime) -> bool {
+pub(crate) fn working_hours(time: &PlantTime) -> bool {
     time.in_working_hours()
 }
 
 /// The wire form of the plant's calendar.
-pub fn sim_time(t: &PlantTime) -> SimTime {
+pub(crate) fn sim_time(t: &PlantTime) -> SimTime {
     SimTime {
         month: t.month.into(),
         day: t.day.into(),
@@ -71,7 +71,7 @@ pub fn sim_time(t: &PlantTime) -> SimTime {
 }
 
 /// The header of a step's messages.
-pub fn header(run_id: &str, episode: u32, step: u64, t: &PlantTime) -> Header {
+pub(crate) fn header(run_id: &str, episode: u32, step: u64, t: &PlantTime) -> Header {
     Header {
         run_id: run_id.to_string(),
         episode,
@@ -98,7 +98,10 @@ pub fn site_message(run_id: &str, obs: &Observation) -> SiteObservation {
 }
 
 /// The messages the plant publishes for one observation: the site and each zone's sensors.
-pub fn step_messages(run_id: &str, obs: &Observation) -> (SiteObservation, Vec<ZoneSensors>) {
+pub(crate) fn step_messages(
+    run_id: &str,
+    obs: &Observation,
+) -> (SiteObservation, Vec<ZoneSensors>) {
     let site = site_message(run_id, obs);
     let (head, time, working) = (site.header.clone(), site.time, site.working_hours);
     let sensors = (0u32..)
@@ -118,7 +121,7 @@ pub fn step_messages(run_id: &str, obs: &Observation) -> (SiteObservation, Vec<Z
 }
 
 /// The set points an actuation asks for.
-pub fn setpoints_of(a: &ZoneActuation) -> ZoneSetpoints {
+pub(crate) fn setpoints_of(a: &ZoneActuation) -> ZoneSetpoints {
     ZoneSetpoints {
         heating_c: a.heating_setpoint_c,
         cooling_c: a.cooling_setpoint_c,
@@ -205,7 +208,7 @@ impl PlantLedger {
     }
 
     /// Marks the zones of the step just opened whose field device was offline.
-    pub fn mark_offline(&mut self, offline: &[bool]) {
+    pub(crate) fn mark_offline(&mut self, offline: &[bool]) {
         if let Some(record) = self.pending.as_mut() {
             for (zone, &offline) in record.zones.iter_mut().zip(offline) {
                 zone.offline = offline;
@@ -214,22 +217,22 @@ impl PlantLedger {
     }
 
     /// Records completed so far.
-    pub fn records(&self) -> u64 {
+    pub(crate) fn records(&self) -> u64 {
         self.records
     }
 
     /// Zone-steps whose actuation did not come.
-    pub fn missed(&self) -> u64 {
+    pub(crate) fn missed(&self) -> u64 {
         self.missed
     }
 
     /// Zone-steps whose actuation followed the fall-back schedule.
-    pub fn fallback(&self) -> u64 {
+    pub(crate) fn fallback(&self) -> u64 {
         self.fallback
     }
 
     /// The HVAC energy of the records completed so far, summed in step order, J.
-    pub fn recorded_energy_j(&self) -> f64 {
+    pub(crate) fn recorded_energy_j(&self) -> f64 {
         self.recorded_energy_j
     }
 

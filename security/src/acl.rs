@@ -33,7 +33,7 @@ use super::Role;
 
 /// What a role does with a key.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Grant {
+pub(crate) enum Grant {
     /// Put on the key (and learn of its subscribers).
     Publish,
     /// Subscribe to the key (and be sent its puts).
@@ -48,7 +48,7 @@ pub enum Grant {
 
 /// One thing a role may do, and why.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Rule {
+pub(crate) struct Rule {
     pub grant: Grant,
     /// The key below `vavswarm/<run>/` (a zenoh key expression).
     pub key: &'static str,
@@ -211,7 +211,7 @@ const ROUTER: &[Rule] = &[rule(
 )];
 
 /// What `role` may do on a run's keys.
-pub fn rules(role: Role) -> Vec<Rule> {
+pub(crate) fn rules(role: Role) -> Vec<Rule> {
     match role {
         Role::Plant => [PLANT_LIKE, PLANT, WATCH].concat(),
         Role::Site => [PLANT_LIKE, SITE, WATCH].concat(),
@@ -306,7 +306,7 @@ fn messages(grant: Grant) -> &'static [(&'static str, &'static str)] {
 
 /// zenoh's `access_control` section for run `run_id`, allowing each of `identities` what
 /// its role may do ([`rules`]) and everything else to no one.
-pub fn access_control(run_id: &str, identities: &[Identity]) -> Result<Value, AclError> {
+pub(crate) fn access_control(run_id: &str, identities: &[Identity]) -> Result<Value, AclError> {
     let keys = Keys::new(run_id)?;
     let prefix = keys.everything();
     let prefix = prefix.trim_end_matches("/**");

@@ -33,10 +33,10 @@ use time::{Duration, OffsetDateTime};
 use super::{HostNameError, Role, check_host_name, common_name};
 
 /// The CA's common name (its subject is this name alone).
-pub const CA_COMMON_NAME: &str = "vavswarm development CA";
+pub(crate) const CA_COMMON_NAME: &str = "vavswarm development CA";
 
 /// How long a new CA is valid, in days.
-pub const CA_DAYS: u32 = 3650;
+pub(crate) const CA_DAYS: u32 = 3650;
 
 /// Where the files of a certificates folder are.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -54,32 +54,32 @@ impl Layout {
     }
 
     /// The CA's certificate.
-    pub fn ca_cert(&self) -> PathBuf {
+    pub(crate) fn ca_cert(&self) -> PathBuf {
         self.root.join("ca.pem")
     }
 
     /// The CA's private key.
-    pub fn ca_key(&self) -> PathBuf {
+    pub(crate) fn ca_key(&self) -> PathBuf {
         self.root.join("ca.key")
     }
 
     /// The folder of one host's files (all that host needs).
-    pub fn host_dir(&self, host: &str) -> PathBuf {
+    pub(crate) fn host_dir(&self, host: &str) -> PathBuf {
         self.root.join(host)
     }
 
     /// The copy of the CA's certificate in a host's folder.
-    pub fn host_ca_cert(&self, host: &str) -> PathBuf {
+    pub(crate) fn host_ca_cert(&self, host: &str) -> PathBuf {
         self.host_dir(host).join("ca.pem")
     }
 
     /// The certificate of `role` on `host`.
-    pub fn cert(&self, host: &str, role: Role) -> PathBuf {
+    pub(crate) fn cert(&self, host: &str, role: Role) -> PathBuf {
         self.host_dir(host).join(format!("{role}.pem"))
     }
 
     /// The private key of `role` on `host`.
-    pub fn key(&self, host: &str, role: Role) -> PathBuf {
+    pub(crate) fn key(&self, host: &str, role: Role) -> PathBuf {
         self.host_dir(host).join(format!("{role}.key"))
     }
 }

@@ -8,8 +8,6 @@
 //! router's dictionary too. The password travels as an HMAC over a per-session challenge, not
 //! in clear; without TLS the link itself is still unencrypted.
 
-use std::io::Write;
-use std::os::unix::fs::{OpenOptionsExt, PermissionsExt};
 use std::path::{Path, PathBuf};
 
 /// What went wrong setting up user/password authentication.
@@ -90,7 +88,10 @@ pub fn require(config: &mut zenoh::Config, dictionary: &Path) -> Result<(), UsrP
 
 /// Writes zenoh's dictionary of users and passwords (`user:password` lines), readable by
 /// its owner only.
-pub fn write_dictionary(path: &Path, entries: &[(&str, &str)]) -> Result<(), UsrPwdError> {
+#[cfg(test)]
+pub(crate) fn write_dictionary(path: &Path, entries: &[(&str, &str)]) -> Result<(), UsrPwdError> {
+    use std::io::Write;
+    use std::os::unix::fs::{OpenOptionsExt, PermissionsExt};
     let mut text = String::new();
     let mut seen = std::collections::BTreeSet::new();
     for (user, password) in entries {
@@ -119,6 +120,8 @@ pub fn write_dictionary(path: &Path, entries: &[(&str, &str)]) -> Result<(), Usr
 
 #[cfg(test)]
 mod tests {
+    use std::os::unix::fs::PermissionsExt;
+
     use super::*;
 
     #[test]

@@ -163,7 +163,8 @@ pub fn tls_only(config: &mut zenoh::Config) -> Result<(), TlsError> {
 }
 
 /// The TLS endpoint of `address` (`tls/10.0.0.3:7447`, `tls/[fd00::3]:7447`).
-pub fn tls_endpoint(address: SocketAddr) -> String {
+#[cfg(test)]
+fn tls_endpoint(address: SocketAddr) -> String {
     format!("tls/{address}")
 }
 

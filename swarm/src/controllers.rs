@@ -52,7 +52,7 @@ impl Default for ControllerSpec {
 }
 
 /// The kinds, as a swarm file names them.
-pub const KINDS: &[&str] = &[
+pub(crate) const KINDS: &[&str] = &[
     "schedule",
     "optimal-start",
     "pid",
@@ -275,7 +275,7 @@ impl ControllerSpec {
 
 /// Reads a controller table: its `kind` (default `schedule`) and that kind's fields, with
 /// messages that say where in the file (`at`) a bad field is.
-pub fn spec_from_table(mut table: toml::Table, at: &str) -> Result<ControllerSpec, String> {
+pub(crate) fn spec_from_table(mut table: toml::Table, at: &str) -> Result<ControllerSpec, String> {
     let kind = match table.get("kind") {
         None => "schedule".to_string(),
         Some(toml::Value::String(kind)) => kind.clone(),

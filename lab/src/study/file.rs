@@ -50,7 +50,7 @@ struct StudyText {
 /// outside 71–74 °F over seeds) is nearest `ccr_pct`, with the paper's figures beside it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct OperatingPoint {
+pub(crate) struct OperatingPoint {
     /// The CCR aimed at, %.
     pub ccr_pct: f64,
     /// The paper's name for the row.
@@ -120,7 +120,7 @@ impl<'de> Deserialize<'de> for Seeds {
 /// The paper's figures for one point of the study, shown beside ours.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct PaperRow {
+pub(crate) struct PaperRow {
     /// The id of the study's point, e.g. `eta_e=5,eta_t=1`.
     pub point: String,
     /// The evaluation location the figures are for (default: the training location).
@@ -168,7 +168,7 @@ pub struct PaperRow {
 
 /// One point of the study: the fields it sets.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Point {
+pub(crate) struct Point {
     /// Stable and readable, e.g. `eta_e=5,eta_t=1`; the point's folder.
     pub id: String,
     /// `(path, value)` in the order of [`Study::paths`].
@@ -197,13 +197,13 @@ pub struct Study {
     pub file: PathBuf,
     /// Every path some point sets, in id order.
     pub paths: Vec<String>,
-    pub points: Vec<Point>,
+    pub(crate) points: Vec<Point>,
     pub seeds: Vec<u64>,
     pub epochs: u32,
     /// Where each policy is evaluated besides its training location.
     pub locations: Vec<String>,
-    pub paper: Vec<PaperRow>,
-    pub operating_points: Vec<OperatingPoint>,
+    pub(crate) paper: Vec<PaperRow>,
+    pub(crate) operating_points: Vec<OperatingPoint>,
     /// Point-major: task `p * seeds + s` is point `p` with seed `s`.
     pub tasks: Vec<Task>,
     /// `Some(n)` when only the file's first `n` seeds run (`--seeds n`).
@@ -225,7 +225,7 @@ impl Study {
     }
 
     /// Checks and expands the study file `text`, read from `file` (absolute).
-    pub fn parse(text: &str, file: &Path) -> Result<Study> {
+    pub(super) fn parse(text: &str, file: &Path) -> Result<Study> {
         let raw: StudyText = toml::from_str(text)?;
         let name = match &raw.name {
             Some(name) => name.clone(),
@@ -331,7 +331,7 @@ impl Study {
     /// Keeps only the first `n` of the file's seeds (`vavswarm study --seeds N`): a first
     /// look with fewer seeds, whose task folders the full study later reuses. The tasks are
     /// numbered again, point-major, so `--task i` with the same `--seeds` is the same task.
-    pub fn keep_first_seeds(&mut self, n: usize) -> Result<()> {
+    pub(super) fn keep_first_seeds(&mut self, n: usize) -> Result<()> {
         if n == 0 || n > self.seeds.len() {
             bail!(
                 "--seeds {n}: the study file runs {}; give between 1 and {}",
@@ -350,14 +350,14 @@ impl Study {
     }
 
     /// The task folder: `<out>/<point id>/seed-<seed>`.
-    pub fn task_dir(&self, out: &Path, task: &Task) -> PathBuf {
+    pub(super) fn task_dir(&self, out: &Path, task: &Task) -> PathBuf {
         out.join(&self.points[task.point].id)
             .join(format!("seed-{}", task.seed))
     }
 
     /// Where `point`'s policies are evaluated: its training location, then the study's
     /// others.
-    pub fn locations_of(&self, point: &Point) -> Vec<String> {
+    pub(super) fn locations_of(&self, point: &Point) -> Vec<String> {
         let mut all = vec![point.trained_in.clone()];
         all.extend(
             self.locations
@@ -369,7 +369,7 @@ impl Study {
     }
 
     /// The training location all points share, if they do.
-    pub fn common_training_location(&self) -> Option<&str> {
+    pub(super) fn common_training_location(&self) -> Option<&str> {
         let first = self.points.first()?.trained_in.as_str();
         self.points
             .iter()
@@ -434,7 +434,7 @@ impl Study {
     }
 
     /// The paper's row for `point` in `location`, if the study gives one.
-    pub fn paper_row(&self, point: &Point, location: &str) -> Option<&PaperRow> {
+    pub(super) fn paper_row(&self, point: &Point, location: &str) -> Option<&PaperRow> {
         self.paper.iter().find(|r| {
             r.point == point.id && r.location.as_deref().unwrap_or(&point.trained_in) == location
         })
@@ -541,7 +541,7 @@ fn paths_of(points: &[Point]) -> Vec<String> {
 
 /// The shortest tail of each path's names that no other path ends with: `eta_e` for
 /// `controller.reward.eta_e`, `learner.seed` and `mpc.seed` when both seeds vary.
-pub fn labels(paths: &[String]) -> Vec<String> {
+pub(super) fn labels(paths: &[String]) -> Vec<String> {
     let tail = |path: &str, k: usize| {
         let names: Vec<&str> = path.split('.').collect();
         names[names.len().saturating_sub(k)..].join(".")
@@ -564,7 +564,7 @@ pub fn labels(paths: &[String]) -> Vec<String> {
 }
 
 /// A value as it reads in a point id: `5` for 5.0, `128_128` for [128, 128].
-pub fn show_value(value: &Value) -> String {
+pub(super) fn show_value(value: &Value) -> String {
     match value {
         Value::String(s) => s.clone(),
         Value::Integer(i) => i.to_string(),
@@ -637,7 +637,7 @@ fn name_points(points: &mut [Point], paths: &[String]) -> Result<()> {
 
 /// Sets `value` at `path` in `root`, making the sections on the way; a number in the path
 /// indexes a list (`compare.0.name`).
-pub fn set_path(root: &mut Value, path: &str, value: Value) -> Result<(), String> {
+pub(super) fn set_path(root: &mut Value, path: &str, value: Value) -> Result<(), String> {
     let names: Vec<&str> = path.split('.').collect();
     let mut here = root;
     for (k, name) in names.iter().enumerate() {

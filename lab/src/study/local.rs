@@ -16,10 +16,10 @@ use super::task::{self, Outcome, RunMode};
 const WATCH: Duration = Duration::from_millis(300);
 
 /// A task's result, by its index.
-pub type Results = Vec<(usize, Result<Outcome>)>;
+pub(super) type Results = Vec<(usize, Result<Outcome>)>;
 
 /// A line above the bar, or on stderr when there is no bar (no terminal).
-pub fn say(bar: &ProgressBar, line: &str) {
+pub(super) fn say(bar: &ProgressBar, line: &str) {
     if bar.is_hidden() {
         eprintln!("{line}");
     } else {
@@ -30,7 +30,7 @@ pub fn say(bar: &ProgressBar, line: &str) {
 /// The bar over the units (epochs and evaluations) that `tasks` have still to run. With
 /// no terminal to draw it on (a log file, `nohup`, a Slurm job's output) a line says each
 /// unit done instead, so a log shows progress between tasks that take an hour.
-pub struct Progress<'a> {
+pub(super) struct Progress<'a> {
     study: &'a Study,
     out: &'a Path,
     tasks: Vec<&'a Task>,
@@ -41,7 +41,7 @@ pub struct Progress<'a> {
 }
 
 impl<'a> Progress<'a> {
-    pub fn new(study: &'a Study, out: &'a Path, tasks: Vec<&'a Task>, show: bool) -> Self {
+    pub(super) fn new(study: &'a Study, out: &'a Path, tasks: Vec<&'a Task>, show: bool) -> Self {
         let at_start: Vec<u64> = tasks
             .iter()
             .map(|t| t.units_done(study, &study.task_dir(out, t)))
@@ -59,7 +59,7 @@ impl<'a> Progress<'a> {
     }
 
     /// Moves the bar to what the task folders show.
-    pub fn update(&self) {
+    pub(super) fn update(&self) {
         let done: u64 = self
             .tasks
             .iter()
@@ -86,7 +86,7 @@ impl<'a> Progress<'a> {
     }
 
     /// Updates the bar until `finished` says so.
-    pub fn watch(&self, mut finished: impl FnMut() -> bool) {
+    pub(super) fn watch(&self, mut finished: impl FnMut() -> bool) {
         while !finished() {
             self.update();
             std::thread::sleep(WATCH);
@@ -96,7 +96,7 @@ impl<'a> Progress<'a> {
 }
 
 /// One line about a finished task: its figures at the training location.
-pub fn outcome_line(study: &Study, task: &Task, out: &Path, seconds: f64) -> String {
+pub(super) fn outcome_line(study: &Study, task: &Task, out: &Path, seconds: f64) -> String {
     let dir = study.task_dir(out, task);
     let what = format!("{} seed {}", study.points[task.point].id, task.seed);
     let figures = vavswarm_run::read_json(&dir.join("evaluation").join("evaluation.json"))

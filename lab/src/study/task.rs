@@ -30,7 +30,7 @@ pub struct RunMode {
 
 /// Where a task stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum State {
+pub(super) enum State {
     /// Nothing ran yet.
     New,
     /// Training or evaluation began (and resumes where it stopped).
@@ -69,14 +69,14 @@ pub enum Outcome {
     Ran(Finished),
 }
 
-pub const SWARM_FILE: &str = "swarm.toml";
-pub const FINISHED_FILE: &str = "point.json";
+pub(super) const SWARM_FILE: &str = "swarm.toml";
+pub(super) const FINISHED_FILE: &str = "point.json";
 /// The study folder's shared schedule runs (`train --baselines`).
-pub const BASELINES: &str = "baselines";
+pub(super) const BASELINES: &str = "baselines";
 
 impl Task {
     /// Where the task stands in `dir`.
-    pub fn state(&self, study: &Study, dir: &Path) -> State {
+    pub(super) fn state(&self, study: &Study, dir: &Path) -> State {
         if finished(study, self, dir).is_some() {
             State::Done
         } else if dir.join("train").exists() {
@@ -88,7 +88,7 @@ impl Task {
 
     /// Units of the study's progress this task has done: one per finished epoch and one
     /// for the evaluation.
-    pub fn units_done(&self, study: &Study, dir: &Path) -> u64 {
+    pub(super) fn units_done(&self, study: &Study, dir: &Path) -> u64 {
         if finished(study, self, dir).is_some() {
             return units(study);
         }
@@ -100,7 +100,7 @@ impl Task {
 
 /// Each task's state in `out`, and the indices of those not done: what a run of the study
 /// runs.
-pub fn pending(study: &Study, out: &Path) -> (Vec<State>, Vec<usize>) {
+pub(super) fn pending(study: &Study, out: &Path) -> (Vec<State>, Vec<usize>) {
     let states: Vec<State> = study
         .tasks
         .iter()
@@ -116,12 +116,12 @@ pub fn pending(study: &Study, out: &Path) -> (Vec<State>, Vec<usize>) {
 }
 
 /// Units of one task: its epochs and its evaluation.
-pub fn units(study: &Study) -> u64 {
+pub(super) fn units(study: &Study) -> u64 {
     u64::from(study.epochs) + 1
 }
 
 /// The task's record if it finished for the study's epochs and locations.
-pub fn finished(study: &Study, task: &Task, dir: &Path) -> Option<Finished> {
+pub(super) fn finished(study: &Study, task: &Task, dir: &Path) -> Option<Finished> {
     let point = &study.points[task.point];
     let text = std::fs::read_to_string(dir.join(FINISHED_FILE)).ok()?;
     let f: Finished = serde_json::from_str(&text).ok()?;
@@ -163,7 +163,7 @@ pub fn prepare(study: &Study, task: &Task, out: &Path) -> Result<PathBuf> {
 
 /// Runs the task into its folder: trains (resuming), evaluates the last checkpoint, records
 /// `point.json`. A task already done is skipped.
-pub fn run(study: &Study, task: &Task, out: &Path, mode: RunMode) -> Result<Outcome> {
+pub(super) fn run(study: &Study, task: &Task, out: &Path, mode: RunMode) -> Result<Outcome> {
     let file = prepare(study, task, out)?;
     let dir = study.task_dir(out, task);
     if task.state(study, &dir) == State::Done {
