@@ -23,7 +23,7 @@
 //!   search over the joint ON/OFF action against the DQN's loss.
 //! - `maddpg`: the paper's MADDPG baseline (candle): one actor per zone, one centralised
 //!   critic per zone, and [`MaddpgController`].
-//! - [`bench`]: the agents' benchmarks (`vavswarm bench dqn`, `bench maddpg`).
+//! - `bench`: the agents' benchmarks (`vavswarm bench dqn`, `bench maddpg`).
 //!
 //! The paper's constants (°F/°C, the bands, working hours, the six zones) are
 //! [`vavswarm_proto::paper`]'s.

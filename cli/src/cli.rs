@@ -40,7 +40,7 @@ enum Command {
     /// controller and the recorder; prints the KPIs the recorder measured.
     Launch(launcher::LaunchArgs),
     /// Run this host's part of a swarm across hosts: its router, linked to the coordinator's
-    /// (the first of the swarm file's [[hosts]], where `vavswarm launch` runs), and the nodes
+    /// (the first of the swarm file's `[[hosts]]`, where `vavswarm launch` runs), and the nodes
     /// placed on it, supervised with their restart policies, until the episode ends.
     Join(JoinArgs),
     /// Train a learning controller (DQN, MADDPG or MPC) on the live swarm: one launch per
@@ -73,7 +73,7 @@ enum Command {
 struct JoinArgs {
     /// The swarm file (the same on every host).
     swarm: PathBuf,
-    /// This host's name in the swarm file's [[hosts]].
+    /// This host's name in the swarm file's `[[hosts]]`.
     #[arg(long)]
     host: String,
     /// This host's run folder (default: runs/<run-id>-<host>).

@@ -4,6 +4,8 @@
 //! or on Slurm), with their tables and figures.
 
 #![warn(unreachable_pub)]
+// The doc comments of clap arguments are the command's help text, where `<name>` is a placeholder.
+#![allow(rustdoc::invalid_html_tags)]
 
 pub mod compare;
 pub mod heat_transfer;

@@ -27,7 +27,7 @@ use vavswarm_swarm::{ControllerSection, SwarmFile};
 
 #[derive(Args, Debug)]
 pub struct TrainArgs {
-    /// The swarm file: scenario, bus, timeouts and the learning controller ([controller] with
+    /// The swarm file: scenario, bus, timeouts and the learning controller (`[controller]` with
     /// kind = "dqn", "maddpg" or "mpc"; a file without one trains the DQN).
     pub swarm: PathBuf,
     /// Epochs, each one full run period of the scenario.

@@ -471,7 +471,7 @@ pub(crate) const POINT_MAPS: [(&str, &str); 3] = [
     ),
 ];
 
-/// Writes [`POINT_MAPS`] into `dir`.
+/// Writes `POINT_MAPS` into `dir`.
 pub fn write_point_maps(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     for (name, text) in POINT_MAPS {

@@ -2,6 +2,8 @@
 //! over typed events handing each to the plain-Rust logic of `vavswarm-agents`.
 
 #![warn(unreachable_pub)]
+// The doc comments of clap arguments are the command's help text, where `<name>` is a placeholder.
+#![allow(rustdoc::invalid_html_tags)]
 
 pub mod bus;
 mod controller;

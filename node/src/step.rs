@@ -1,6 +1,6 @@
 //! One control step between EnergyPlus and the wire contract, in one place for the swarm's
 //! plant node and the in-process run alike: an observation becomes the site observation and
-//! each zone's sensors ([`step_messages`]); the zones' actuations become the set points to
+//! each zone's sensors (`step_messages`); the zones' actuations become the set points to
 //! apply and the record of the step ([`PlantLedger`]), completed with its energy once
 //! EnergyPlus has simulated it.
 

@@ -1,6 +1,6 @@
 //! One run's folder and console, shared by every command that runs something.
 //!
-//! - [`files`]: the run folder, files written whole or not at all, JSON, number formats.
+//! - `files`: the run folder, files written whole or not at all, JSON, number formats.
 //! - [`steps`]: `steps.csv`, one row per control step.
 //! - [`console`]: logs and progress bars, on a terminal or in a log file.
 

@@ -395,7 +395,7 @@ pub(crate) fn access_control(run_id: &str, identities: &[Identity]) -> Result<Va
     }))
 }
 
-/// Turns on, in `config` (a router's), the access control of [`access_control`].
+/// Turns on, in `config` (a router's), the access control of `access_control`.
 pub fn apply(
     config: &mut zenoh::Config,
     run_id: &str,

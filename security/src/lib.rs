@@ -13,6 +13,8 @@
 //! host stays on plain loopback TCP.
 
 #![warn(unreachable_pub)]
+// The doc comments of clap arguments are the command's help text, where `<name>` is a placeholder.
+#![allow(rustdoc::invalid_html_tags)]
 
 pub mod acl;
 pub mod certs;

@@ -74,7 +74,7 @@ pub fn credentials(
 }
 
 /// Makes this session (a router) refuse every session whose user and password are not in
-/// `dictionary` (a file written by [`write_dictionary`]).
+/// `dictionary` (a file written by `write_dictionary`).
 pub fn require(config: &mut zenoh::Config, dictionary: &Path) -> Result<(), UsrPwdError> {
     let text = dictionary
         .to_str()

@@ -3,7 +3,7 @@
 //! - [`file`]: the swarm file's schema (the bus, timeouts, restarts, hosts and placement,
 //!   security, the site, the zones, the controller and shadows, the recorder), its
 //!   validation, and the resolved copy each node reads.
-//! - [`topology`]: the nodes of a swarm as roles, their names, the process kind that plays
+//! - `topology`: the nodes of a swarm as roles, their names, the process kind that plays
 //!   each and the role their certificate and the access control know them by.
 //! - [`controllers`]: the controller kinds, each one descriptor in one table.
 

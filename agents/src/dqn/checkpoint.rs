@@ -5,7 +5,7 @@
 //! - `adam.safetensors`: Adam's moments (`m.<name>`, `v.<name>`);
 //! - `replay.safetensors`: the replay buffer's transitions, oldest first (`states`,
 //!   `next_states`, `actions`, `rewards`, `flags` = terminal + 2·truncated): checkpoints
-//!   keep the replay buffer ([`crate::learn::checkpoint`] says why). A checkpoint without it
+//!   keep the replay buffer (`crate::learn::checkpoint` says why). A checkpoint without it
 //!   resumes with an empty buffer;
 //! - `learner.json`: [`CheckpointMeta`], the configuration, the counters (gradient steps,
 //!   exploring actions, Adam's step), ε and the RNG positions, written last.

@@ -88,7 +88,7 @@ pub struct LearnerConfig {
     pub seed: u64,
     /// Joint (the paper's) or per-zone Q-values.
     pub q_head: QHead,
-    /// Append the time features to the state (ours; see [`state`]).
+    /// Append the time features to the state (ours; see `state`).
     pub time_features: bool,
     /// The TD loss: the paper's MSE or Huber.
     pub td_loss: TdLoss,
@@ -301,7 +301,7 @@ impl Learner {
         &self.config
     }
 
-    /// Zones it controls (0 for a learner made with [`Learner::with_sizes`]).
+    /// Zones it controls (0 for a learner made with `Learner::with_sizes`).
     pub fn zones(&self) -> usize {
         self.zones
     }

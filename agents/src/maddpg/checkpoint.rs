@@ -1,4 +1,4 @@
-//! Checkpoints, in the layout every learner's has ([`crate::learn::checkpoint`]): a learner
+//! Checkpoints, in the layout every learner's has (`crate::learn::checkpoint`): a learner
 //! saved to a folder and loaded from it, to evaluate it frozen or to resume training.
 //!
 //! - `networks.safetensors`: every agent's four networks, named
@@ -7,7 +7,7 @@
 //! - `maddpg.json`: [`CheckpointMeta`], the configuration, the counters and the RNG
 //!   positions, written last.
 //!
-//! The replay is not saved yet, against the rule of [`crate::learn::checkpoint`]: a resumed
+//! The replay is not saved yet, against the rule of `crate::learn::checkpoint`: a resumed
 //! learner refills it and waits for `learning_starts` transitions again before its next
 //! gradient step. Saving it would change what every multi-epoch MADDPG training learns (and
 //! the comparison's MADDPG figures), so it waits for a change that re-runs those.

@@ -182,7 +182,7 @@ pub(crate) struct Point {
 pub struct Task {
     /// Its place in the study's list (the Slurm array index).
     pub index: usize,
-    /// Index into [`Study::points`].
+    /// Index into `Study::points`.
     pub point: usize,
     pub seed: u64,
     /// The swarm file it trains and evaluates, as written into its folder.
