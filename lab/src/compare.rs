@@ -363,10 +363,9 @@ fn location_rows(
                 )?;
                 runs.push(frozen);
             }
-            let epochs = if matches!(entry.spec, ControllerSpec::Mpc(_)) {
-                1
-            } else {
-                args.epochs
+            let epochs = match entry.spec.learning().and_then(|l| l.max_epochs) {
+                Some(most) => args.epochs.min(most),
+                None => args.epochs,
             };
             rows.push(row(entry, epochs, runs, epoch_s, conv));
         }

@@ -413,8 +413,13 @@ pub(crate) fn train_epochs(
         }
         previous = Some(checkpoint);
         write_history(out, &history)?;
-        if matches!(template.controller.spec, ControllerSpec::Mpc(_)) {
-            // Identification is its only learning: one epoch is all it has.
+        let max_epochs = template
+            .controller
+            .spec
+            .learning()
+            .and_then(|l| l.max_epochs);
+        if max_epochs.is_some_and(|most| epoch >= most) {
+            // It has learned all it can (the MPC's identification is its only epoch).
             break;
         }
     }

@@ -1188,10 +1188,14 @@ impl SwarmFile {
             if shadow.spec == ControllerSpec::None {
                 bail!("{at}.kind: a shadow needs a controller; \"none\" commands nothing");
             }
-            if matches!(shadow.spec, ControllerSpec::Mpc(_)) && checkpoint.is_none() {
+            if let Some(learning) = shadow.spec.learning()
+                && learning.shadow_needs_checkpoint
+                && checkpoint.is_none()
+            {
+                let kind = shadow.spec.kind();
                 bail!(
-                    "{at}.checkpoint: an mpc shadow needs a model to control with (a folder holding {}, e.g. the checkpoint of a `vavswarm train` of the mpc): a shadow cannot identify one from commands no zone applies",
-                    vavswarm_agents::MPC_MODEL_FILE
+                    "{at}.checkpoint: an {kind} shadow needs a model to control with (a folder holding {}, e.g. the checkpoint of a `vavswarm train` of the {kind}): a shadow cannot identify one from commands no zone applies",
+                    learning.checkpoint_file
                 );
             }
             shadow
