@@ -16,17 +16,54 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use vavswarm_proto::v1::StepRecord;
 
-/// The per-zone columns, in order.
-const ZONE_FIELDS: [&str; 8] = [
-    "t_c",
-    "rh",
-    "heat_sp_c",
-    "cool_sp_c",
-    "policy",
-    "mode",
-    "missed",
-    "offline",
-];
+/// The columns' names, defined once for the writer here and every reader (the week figure,
+/// the study tables, the tests).
+pub mod column {
+    /// The record's step.
+    pub const STEP: &str = "step";
+    /// Hours since the start of the year at the step's start.
+    pub const SIM_HOURS: &str = "sim_hours";
+    /// Outdoor dry-bulb temperature, °C.
+    pub const OUTDOOR_C: &str = "outdoor_c";
+    /// Outdoor relative humidity, %.
+    pub const OUTDOOR_RH: &str = "outdoor_rh";
+    /// 1 in working hours, else 0.
+    pub const WORKING_HOURS: &str = "working_hours";
+    /// The step's own HVAC electricity, J.
+    pub const HVAC_J: &str = "hvac_j";
+    /// The paper's reward R of the step (the last column).
+    pub const REWARD: &str = "reward";
+    /// The site's columns, in order, before the zones'.
+    pub const SITE: [&str; 6] = [
+        STEP,
+        SIM_HOURS,
+        OUTDOOR_C,
+        OUTDOOR_RH,
+        WORKING_HOURS,
+        HVAC_J,
+    ];
+
+    /// The per-zone columns' fields, in order: zone `i`'s column is `zone{i}_{field}`.
+    pub const ZONE_FIELDS: [&str; 8] = [
+        T_C,
+        "rh",
+        "heat_sp_c",
+        "cool_sp_c",
+        POLICY,
+        "mode",
+        "missed",
+        "offline",
+    ];
+    /// A zone's temperature at the step's start, °C.
+    pub const T_C: &str = "t_c";
+    /// A zone's comfort policy (the proto enum's number).
+    pub const POLICY: &str = "policy";
+
+    /// The column of `field` (one of [`ZONE_FIELDS`]) for zone `i` (0-based).
+    pub fn zone(i: usize, field: &str) -> String {
+        format!("zone{i}_{field}")
+    }
+}
 
 /// A `steps.csv` being written.
 pub struct StepsCsv {
@@ -43,13 +80,15 @@ impl StepsCsv {
             path: path.to_path_buf(),
             file: BufWriter::new(file),
         };
-        let mut header = String::from("step,sim_hours,outdoor_c,outdoor_rh,working_hours,hvac_j");
-        for i in 0..zones {
-            for field in ZONE_FIELDS {
-                header.push_str(&format!(",zone{i}_{field}"));
+        let mut header = column::SITE.join(",");
+        for i in 0..zones as usize {
+            for field in column::ZONE_FIELDS {
+                header.push(',');
+                header.push_str(&column::zone(i, field));
             }
         }
-        header.push_str(",reward");
+        header.push(',');
+        header.push_str(column::REWARD);
         writeln!(csv.file, "{header}").with_context(|| csv.error())?;
         Ok(csv)
     }

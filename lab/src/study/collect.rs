@@ -263,16 +263,20 @@ impl RunExtras {
             (0u64, 0.0, f64::NEG_INFINITY, f64::INFINITY, 0.0);
         // Only the two weather columns, found by name. A row whose weather is missing, does
         // not parse or is not finite is left out of the means rather than failing the table.
-        #[derive(Deserialize)]
-        struct Weather {
-            #[serde(deserialize_with = "csv::invalid_option")]
-            outdoor_c: Option<f64>,
-            #[serde(deserialize_with = "csv::invalid_option")]
-            outdoor_rh: Option<f64>,
-        }
-        if let Ok(mut reader) = csv::Reader::from_path(dir.join("steps.csv")) {
-            for row in reader.deserialize::<Weather>().flatten() {
-                if let (Some(c), Some(h)) = (row.outdoor_c, row.outdoor_rh)
+        use vavswarm_run::steps::column;
+        let weather = |reader: &mut csv::Reader<std::fs::File>| {
+            let headers = reader.headers().ok()?;
+            let at = |name| headers.iter().position(|h| h == name);
+            Some((at(column::OUTDOOR_C)?, at(column::OUTDOOR_RH)?))
+        };
+        if let Ok(mut reader) = csv::Reader::from_path(dir.join("steps.csv"))
+            && let Some((c_at, rh_at)) = weather(&mut reader)
+        {
+            let number = |row: &csv::StringRecord, at: usize| {
+                row.get(at).and_then(|cell| cell.trim().parse::<f64>().ok())
+            };
+            for row in reader.records().flatten() {
+                if let (Some(c), Some(h)) = (number(&row, c_at), number(&row, rh_at))
                     && c.is_finite()
                     && h.is_finite()
                 {

@@ -11,6 +11,8 @@ use std::path::Path;
 use serde::Deserialize;
 use serde::de::{self, Deserializer, Visitor};
 
+use vavswarm_run::steps::column as names;
+
 use super::{WeekSeries, date_label};
 use crate::{ReportError, Result};
 
@@ -162,17 +164,17 @@ impl<'p> Table<'p> {
                 "the header has no such column".into(),
             )),
         };
-        let hours = column("sim_hours".into(), Kind::Number)?;
+        let hours = column(names::SIM_HOURS.into(), Kind::Number)?;
         let mut step = vec![
-            column("outdoor_c".into(), Kind::Number)?,
-            column("working_hours".into(), Kind::Working)?,
-            column("hvac_j".into(), Kind::Number)?,
+            column(names::OUTDOOR_C.into(), Kind::Number)?,
+            column(names::WORKING_HOURS.into(), Kind::Working)?,
+            column(names::HVAC_J.into(), Kind::Number)?,
         ];
         for i in 0..zones {
-            step.push(column(format!("zone{i}_t_c"), Kind::Number)?);
-            step.push(column(format!("zone{i}_policy"), Kind::Policy)?);
+            step.push(column(names::zone(i, names::T_C), Kind::Number)?);
+            step.push(column(names::zone(i, names::POLICY), Kind::Policy)?);
         }
-        let reward = column("reward".into(), Kind::Reward).ok();
+        let reward = column(names::REWARD.into(), Kind::Reward).ok();
         Ok(Table {
             path,
             width: header.len(),
