@@ -533,7 +533,7 @@ impl Measure {
     }
 }
 
-/// The measures of issue 18's goal: saving, both bands, discomfort.
+/// The measures a controller is compared on: saving, both bands, discomfort.
 const MEASURES: [Measure; 4] = [
     Measure {
         name: "saving %",

@@ -511,7 +511,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
     let progress = vavswarm_run::console::day_progress(days, &run_id, !args.json);
     let first_day = swarm.scenario.run_period.begin.day_of_year();
 
-    // In a mesh each node starts only once the one before it is alive: in zenoh 1.10.2 a peer
+    // In a mesh each node starts only once the one before it is alive: in zenoh a peer
     // declaring (a subscriber, a token) while a later node links to it can deadlock
     // (docs/experiments/mesh.md), and a node declares nothing once it is alive; the other half
     // of the way round it is each node's receiving threads (`bus::mesh_runtime`). The last

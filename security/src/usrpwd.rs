@@ -1,7 +1,7 @@
 //! zenoh's optional user/password authentication (`transport/auth/usrpwd`), on top of TLS or
 //! in its place on a trusted network.
 //!
-//! zenoh 1.10.2 applies it to every link of a session, both ways: a node with a dictionary
+//! zenoh applies it to every link of a session, both ways: a node with a dictionary
 //! refuses any session that does not present a user and password in it (a session with no
 //! credentials at all included), and a node with credentials of its own presents them to
 //! whoever it dials. So a host's router that dials another host's needs credentials in that

@@ -268,7 +268,7 @@ pub fn mesh_nodes(host: &str, ids: Vec<String>) -> Result<Vec<MeshPeer>> {
 }
 
 /// The `ZENOH_RUNTIME` of a mesh node in a mesh of `peers` sessions (the launcher's and the
-/// nodes'): a receiving thread for each link it can have, and one more. In zenoh 1.10.2 a
+/// nodes'): a receiving thread for each link it can have, and one more. In zenoh a
 /// low-latency send made while declaring holds the routing lock and can wait on a task of
 /// the receiving runtime; with one receiving thread, that thread blocked on the same lock
 /// (handling a peer's declaration) deadlocked the node at start-up (docs/experiments/mesh.md).
@@ -444,7 +444,7 @@ impl Bus {
     /// Declares now the publishers of `topics` that [`Bus::put`] would otherwise declare at
     /// its first message on each. A node calls this before it declares itself alive: a
     /// publisher's declaration takes zenoh's routing lock and goes to every peer, and in
-    /// zenoh 1.10.2 a peer declaring while a later node links to it can deadlock
+    /// zenoh a peer declaring while a later node links to it can deadlock
     /// (docs/experiments/mesh.md), so in a mesh nothing is declared after the alive token.
     pub fn declare_publishers(&self, topics: impl IntoIterator<Item = Topic>) -> Result<()> {
         let keys: Vec<String> = topics.into_iter().map(|t| self.keys.key(&t)).collect();
