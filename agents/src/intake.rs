@@ -1,7 +1,7 @@
 //! What every node does with a message before trusting it: check that its header is for this
 //! run (and episode), and count what it drops, by reason.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use vavswarm_proto::v1::Header;
 
 /// Why a message was dropped.
@@ -27,7 +27,7 @@ pub enum DropReason {
 }
 
 /// Messages dropped so far, by reason.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct DropCounts {
     pub foreign_run: u64,
     pub wrong_zone: u64,

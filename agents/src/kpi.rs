@@ -19,12 +19,16 @@ pub struct ZoneSpread {
 pub struct SpreadFigures {
     pub steps: u64,
     /// Mean temperature of each zone, °F.
+    #[serde(deserialize_with = "crate::nan::vec")]
     pub zone_mean_f: Vec<f64>,
     /// Mean over zones and steps, °F.
+    #[serde(deserialize_with = "crate::nan::f64")]
     pub mean_f: f64,
     /// Mean of max − min zone temperature at each step, °F.
+    #[serde(deserialize_with = "crate::nan::f64")]
     pub delta_t_f: f64,
     /// Mean of the population variance of zone temperatures at each step, °F².
+    #[serde(deserialize_with = "crate::nan::f64")]
     pub variance_f2: f64,
 }
 

@@ -39,6 +39,7 @@ mod kpi;
 mod learn;
 mod maddpg;
 mod mpc;
+mod nan;
 mod optimal_start;
 mod pid;
 mod recorder;
@@ -71,7 +72,7 @@ pub use mpc::{
 };
 pub use optimal_start::{OptimalStartConfig, OptimalStartController};
 pub use pid::{PidConfig, PidController, PidStats};
-pub use recorder::{KpiConfig, KpiSummary, Kpis, saving_pct};
+pub use recorder::{BandKpis, EnergyKpis, EpisodeKpis, KpiConfig, KpiSummary, Kpis, saving_pct};
 pub use reward::{ComfortLoss, RecordReward, RewardConfig, RewardTerms};
 pub use schedule::{BandF, BuildingSchedule};
 pub use shadow::{AGREE_C, ShadowAgreement, ShadowLog, ShadowRow, agrees};

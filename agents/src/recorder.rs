@@ -12,7 +12,7 @@
 
 use std::collections::BTreeMap;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use vavswarm_proto::paper::{COMFORT_BAND_F, F_PER_K, RELAXED_BAND_F, c_to_f};
 use vavswarm_proto::v1::{ComfortPolicy, Mode, StepRecord};
 
@@ -69,7 +69,7 @@ impl KpiConfig {
 }
 
 /// The KPIs of a run, per episode.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct KpiSummary {
     pub run_id: String,
     pub zone_names: Vec<String>,
@@ -80,7 +80,7 @@ pub struct KpiSummary {
 }
 
 /// The KPIs of one episode.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeKpis {
     pub episode: u32,
     /// Records used.
@@ -88,6 +88,7 @@ pub struct EpisodeKpis {
     /// Records in working hours.
     pub working_steps: u64,
     /// Simulated hours covered (sum of step lengths).
+    #[serde(deserialize_with = "crate::nan::f64")]
     pub hours: f64,
     pub energy: EnergyKpis,
     /// Violations of the comfort band.
@@ -95,8 +96,10 @@ pub struct EpisodeKpis {
     /// Violations of the relaxed band.
     pub relaxed: BandKpis,
     /// Share of working-hour (zone, step) pairs outside the humidity band, %.
+    #[serde(deserialize_with = "crate::nan::f64")]
     pub humidity_violation_pct: f64,
     /// The same per zone, %.
+    #[serde(deserialize_with = "crate::nan::vec")]
     pub zone_humidity_violation_pct: Vec<f64>,
     /// Comfort-policy flips (ON ↔ OFF between consecutive records of a zone) over all zones.
     /// A step without a policy (explicit set points, schedule fallback) is no policy: a flip
@@ -109,8 +112,10 @@ pub struct EpisodeKpis {
     pub setpoint_changes: u64,
     /// Thermal discomfort per zone, K·h: the integral over working hours of the distance
     /// outside the comfort band.
+    #[serde(deserialize_with = "crate::nan::vec")]
     pub zone_discomfort_kh: Vec<f64>,
     /// The mean of `zone_discomfort_kh` over zones, K·h.
+    #[serde(deserialize_with = "crate::nan::f64")]
     pub discomfort_kh: f64,
     /// (zone, step) pairs whose actuation did not arrive in time.
     pub missed_zone_steps: u64,
@@ -125,7 +130,7 @@ pub struct EpisodeKpis {
 
 /// HVAC electricity of an episode; `None` (null) where a record did not know it (NaN: no
 /// meter), never a zero.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EnergyKpis {
     pub hvac_mj: Option<f64>,
     pub heating_mj: Option<f64>,
@@ -136,15 +141,19 @@ pub struct EnergyKpis {
 }
 
 /// Violations of one temperature band.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BandKpis {
     /// The band (heating, cooling), °F.
+    #[serde(deserialize_with = "crate::nan::pair")]
     pub band_f: (f64, f64),
     /// Share of working-hour (zone, step) pairs outside the band, %.
+    #[serde(deserialize_with = "crate::nan::f64")]
     pub violation_pct: f64,
     /// The same per zone, %.
+    #[serde(deserialize_with = "crate::nan::vec")]
     pub zone_violation_pct: Vec<f64>,
     /// Mean distance of the violating pairs from the band, °F (0 without violations).
+    #[serde(deserialize_with = "crate::nan::f64")]
     pub mean_offset_f: f64,
 }
 

@@ -649,12 +649,11 @@ struct InProcessEpoch {
 
 /// `seconds` with the policy flips of the run in `out/name`.
 fn timed_run(out: &std::path::Path, name: &str, seconds: f64) -> Result<TimedRun> {
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(
-        out.join(name).join("summary.json"),
-    )?)?;
-    let policy_flips = summary["kpis"]["episodes"][0]["signal_changes"]
-        .as_u64()
-        .with_context(|| format!("{name}/summary.json has no signal_changes"))?;
+    let summary = vavswarm_run::Summary::read(&out.join(name).join("summary.json"))?;
+    let policy_flips = summary
+        .episode()
+        .with_context(|| format!("{name}/summary.json holds no episode"))?
+        .signal_changes;
     Ok(TimedRun {
         seconds,
         policy_flips,

@@ -127,10 +127,12 @@ pub(crate) use vavswarm_run::{absolute, read_json};
 impl RunFigures {
     /// The figures of the run in `dir`, its saving against the baseline energy `baseline_mj`.
     pub(crate) fn read(dir: &Path, baseline_mj: Option<f64>, seconds: f64) -> Result<RunFigures> {
-        let summary = read_json(&dir.join("summary.json"))?;
-        let e = &summary["kpis"]["episodes"][0];
-        let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
-        let hvac_mj = f(&e["energy"]["hvac_mj"]);
+        let path = dir.join("summary.json");
+        let summary = vavswarm_run::Summary::read(&path)?;
+        let e = summary
+            .episode()
+            .with_context(|| format!("{} holds no episode", path.display()))?;
+        let hvac_mj = e.energy.hvac_mj.unwrap_or(f64::NAN);
         let parameters = read_json(&dir.join("controller.json"))
             .ok()
             .and_then(|c| c["controller"]["parameters"].as_u64());
@@ -138,14 +140,14 @@ impl RunFigures {
             run_folder: dir.to_path_buf(),
             hvac_mj,
             saving_pct: baseline_mj.map(|b| vavswarm_agents::saving_pct(hvac_mj, b)),
-            temperature_violation_pct: f(&e["comfort"]["violation_pct"]),
-            temperature_violation_relaxed_pct: f(&e["relaxed"]["violation_pct"]),
-            humidity_violation_pct: f(&e["humidity_violation_pct"]),
-            signal_changes: e["signal_changes"].as_u64().unwrap_or(0),
-            discomfort_kh: f(&e["discomfort_kh"]),
-            mean_reward: f(&summary["reward"]["mean_per_step"]),
-            missed_zone_steps: e["missed_zone_steps"].as_u64().unwrap_or(0),
-            steps: e["steps"].as_u64().unwrap_or(0),
+            temperature_violation_pct: e.comfort.violation_pct,
+            temperature_violation_relaxed_pct: e.relaxed.violation_pct,
+            humidity_violation_pct: e.humidity_violation_pct,
+            signal_changes: e.signal_changes,
+            discomfort_kh: e.discomfort_kh,
+            mean_reward: summary.reward.mean_per_step,
+            missed_zone_steps: e.missed_zone_steps,
+            steps: e.steps,
             seconds,
             parameters,
         })

@@ -17,6 +17,7 @@ use vavswarm_proto::v1::{EpisodeControl, Header, episode_control};
 
 use vavswarm_node::bus::{self, Bus, Incoming, MeshPeer};
 use vavswarm_node::step::PlantReport;
+use vavswarm_run::Summary;
 use vavswarm_run::console::shows_on_console;
 use vavswarm_security::Role as SecurityRole;
 use vavswarm_swarm::Role;
@@ -707,19 +708,19 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
 fn holes(run_dir: &Path) -> Vec<String> {
     let plant: Option<PlantReport> =
         read_json(&run_dir.join("plant.json")).and_then(|v| serde_json::from_value(v).ok());
-    let summary = read_json(&run_dir.join("summary.json"));
+    let summary = Summary::read(&run_dir.join("summary.json")).ok();
     let (Some(plant), Some(summary)) = (plant, summary) else {
         return vec![
             "the plant's report (plant.json) or the recorder's summary (summary.json) is missing: see logs/plant.log and logs/recorder.log".into(),
         ];
     };
     let mut holes = Vec::new();
-    let held = summary["records"]["steps"].as_u64().unwrap_or(0);
+    let held = summary.records.steps;
     if held != plant.records {
         holes.push(format!(
             "the records hold {held} of the {} steps the plant simulated; missing steps (first-last): {}",
             plant.records,
-            summary["records"]["missing"]
+            serde_json::to_string(&summary.records.missing).unwrap_or_default()
         ));
     }
     if !plant.lost_records.is_empty() {
@@ -728,7 +729,7 @@ fn holes(run_dir: &Path) -> Vec<String> {
             plant.lost_records
         ));
     }
-    let recorded_mj = summary_energy_mj(&summary).unwrap_or(f64::NAN);
+    let recorded_mj = summary.hvac_mj().unwrap_or(f64::NAN);
     let simulated_mj = plant.records_energy_j / 1e6;
     // Unknown (NaN) on both sides is the same answer: a site without an energy meter.
     let both_unknown = recorded_mj.is_nan() && simulated_mj.is_nan();
@@ -845,11 +846,6 @@ fn wait_for_exit(nodes: &mut [Node], timeout: Duration) {
     }
 }
 
-/// The HVAC electricity of a recorder's summary.json, MJ.
-fn summary_energy_mj(summary: &serde_json::Value) -> Option<f64> {
-    summary["kpis"]["episodes"][0]["energy"]["hvac_mj"].as_f64()
-}
-
 fn read_json(path: &Path) -> Option<serde_json::Value> {
     vavswarm_run::read_json(path).ok()
 }
@@ -866,13 +862,13 @@ fn report(
     let mut problems: Vec<String> = ended.err().into_iter().collect();
     problems.extend(holes(run_dir));
     let completed = problems.is_empty();
-    let summary = read_json(&run_dir.join("summary.json"));
+    let summary = Summary::read(&run_dir.join("summary.json")).ok();
     let plant = read_json(&run_dir.join("plant.json"));
     let baseline_mj = match baseline {
         Some(path) => Some(
-            read_json(path)
-                .as_ref()
-                .and_then(summary_energy_mj)
+            Summary::read(path)
+                .ok()
+                .and_then(|s| s.hvac_mj())
                 .with_context(|| {
                     format!(
                         "{} is not a recorder summary.json with an energy figure",
@@ -882,7 +878,7 @@ fn report(
         ),
         None => None,
     };
-    let energy_mj = summary.as_ref().and_then(summary_energy_mj);
+    let energy_mj = summary.as_ref().and_then(Summary::hvac_mj);
     let saving_pct = match (energy_mj, baseline_mj) {
         (Some(run), Some(base)) => Some(vavswarm_agents::saving_pct(run, base)),
         _ => None,
@@ -913,56 +909,13 @@ fn report(
         }
         return Ok(false);
     };
-    let e = &summary["kpis"]["episodes"][0];
-    let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
-    println!("steps recorded                      {}", e["steps"]);
-    // A figure the run could not know (no meter, no split) is `null`: said so, not a number.
-    let mj = |v: &serde_json::Value| {
-        v.as_f64()
-            .map_or("unknown".to_string(), |x| format!("{x:.0}"))
-    };
-    match e["energy"]["hvac_mj"].as_f64() {
-        Some(hvac) => println!(
-            "HVAC electricity                    {} MJ ({:.2} kWh/m2; heating {}, cooling {}, fans {} MJ)",
-            vavswarm_run::thousands(hvac),
-            f(&e["energy"]["hvac_kwh_per_m2"]),
-            mj(&e["energy"]["heating_mj"]),
-            mj(&e["energy"]["cooling_mj"]),
-            mj(&e["energy"]["fan_mj"])
-        ),
-        None => println!("HVAC electricity                    unknown (no energy meter)"),
+    match summary.episode() {
+        Some(e) => print_episode(e, saving_pct),
+        None => println!("no episode in summary.json: the recorder had no records"),
     }
-    if let Some(saving) = saving_pct {
-        println!("saving vs the baseline              {saving:.2} %");
-    }
-    println!(
-        "temperature violation, 71-74 F      {:.2} % (mean offset {:.2} F)",
-        f(&e["comfort"]["violation_pct"]),
-        f(&e["comfort"]["mean_offset_f"])
-    );
-    println!(
-        "temperature violation, 68-77 F      {:.2} %",
-        f(&e["relaxed"]["violation_pct"])
-    );
-    println!(
-        "humidity violation, 20-80 %         {:.2} %",
-        f(&e["humidity_violation_pct"])
-    );
-    println!(
-        "thermal discomfort                  {:.2} K.h per zone",
-        f(&e["discomfort_kh"])
-    );
-    println!(
-        "comfort-policy flips                {}",
-        e["signal_changes"]
-    );
-    println!(
-        "missed / fallback zone-steps        {} / {}",
-        e["missed_zone_steps"], e["fallback_zone_steps"]
-    );
     println!(
         "dropped messages                    {}",
-        summary["dropped_messages"]
+        serde_json::to_string(&summary.dropped_messages)?
     );
     if !restarts.is_empty() {
         println!(
@@ -979,4 +932,46 @@ fn report(
         }
     }
     Ok(completed)
+}
+
+/// The console lines of an episode's KPIs.
+fn print_episode(e: &vavswarm_agents::EpisodeKpis, saving_pct: Option<f64>) {
+    println!("steps recorded                      {}", e.steps);
+    // A figure the run could not know (no meter, no split) is `null`: said so, not a number.
+    let mj = |v: Option<f64>| v.map_or("unknown".to_string(), |x| format!("{x:.0}"));
+    match e.energy.hvac_mj {
+        Some(hvac) => println!(
+            "HVAC electricity                    {} MJ ({:.2} kWh/m2; heating {}, cooling {}, fans {} MJ)",
+            vavswarm_run::thousands(hvac),
+            e.energy.hvac_kwh_per_m2.unwrap_or(f64::NAN),
+            mj(e.energy.heating_mj),
+            mj(e.energy.cooling_mj),
+            mj(e.energy.fan_mj)
+        ),
+        None => println!("HVAC electricity                    unknown (no energy meter)"),
+    }
+    if let Some(saving) = saving_pct {
+        println!("saving vs the baseline              {saving:.2} %");
+    }
+    println!(
+        "temperature violation, 71-74 F      {:.2} % (mean offset {:.2} F)",
+        e.comfort.violation_pct, e.comfort.mean_offset_f
+    );
+    println!(
+        "temperature violation, 68-77 F      {:.2} %",
+        e.relaxed.violation_pct
+    );
+    println!(
+        "humidity violation, 20-80 %         {:.2} %",
+        e.humidity_violation_pct
+    );
+    println!(
+        "thermal discomfort                  {:.2} K.h per zone",
+        e.discomfort_kh
+    );
+    println!("comfort-policy flips                {}", e.signal_changes);
+    println!(
+        "missed / fallback zone-steps        {} / {}",
+        e.missed_zone_steps, e.fallback_zone_steps
+    );
 }

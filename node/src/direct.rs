@@ -22,8 +22,8 @@ use vavswarm_plant::energyplus::handoff::Handoff;
 use vavswarm_plant::energyplus::{self, Decision, Engine, Observation, ZoneInfo, ZoneSetpoints};
 use vavswarm_proto::v1::{SiteObservation, StepRecord, ZoneState};
 
-use crate::recorder::RecordSink;
-use crate::step::{EPISODE, PlantLedger, PlantReport, step_messages};
+use crate::core::plant::{EPISODE, PlantLedger, PlantReport, step_messages};
+use crate::core::recorder::RecordSink;
 use vavswarm_swarm::SwarmFile;
 
 /// A step for the controller thread to decide.
@@ -215,7 +215,7 @@ pub fn run(
     let controller = node.spec.build(node.checkpoint.as_deref())?;
     let outcome = run_controller(swarm, run_dir, controller, show_progress, interrupted)?;
     if let Some((controller, mut decide_us, mut learn_us)) = outcome.controller {
-        crate::controller::finish(
+        crate::core::controller::finish(
             swarm,
             run_dir,
             controller.as_ref(),
@@ -246,7 +246,7 @@ pub fn run_controller(
     let controller = controller.map(ControllerThread::start);
     let agents = (0..swarm.zones.count)
         .map(|zone| {
-            let mut agent = crate::zone::agent_of(swarm, &run_id, zone);
+            let mut agent = crate::core::zone::agent_of(swarm, &run_id, zone);
             agent.start_episode(EPISODE);
             agent
         })

@@ -18,7 +18,7 @@ use vavswarm_proto::Topic;
 use vavswarm_proto::v1::{Mode, ZoneActuation, ZoneReading};
 
 use crate::bus::Bus;
-use crate::controller::quantiles_us;
+use crate::core::controller::quantiles_us;
 use vavswarm_swarm::SwarmFile;
 
 /// Zone `zone`'s field device and its gateway.

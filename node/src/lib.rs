@@ -7,6 +7,7 @@
 
 pub mod bus;
 mod controller;
+mod core;
 pub mod cpu;
 pub mod direct;
 mod field;
@@ -16,7 +17,10 @@ mod recorder;
 pub mod router;
 mod shadows;
 mod site;
-pub mod step;
+pub mod step {
+    //! The plant's side of a step, as other crates use it.
+    pub use crate::core::plant::{EPISODE, PlantLedger, PlantReport, site_message};
+}
 mod zone;
 
 use std::collections::BTreeSet;

@@ -24,8 +24,8 @@ use vavswarm_proto::Topic;
 use vavswarm_proto::v1::*;
 
 use crate::bus::{Bus, Incoming};
+use crate::core::plant::{EPISODE, PlantLedger, PlantReport, site_message, step_messages};
 use crate::journal::Journal;
-use crate::step::{EPISODE, PlantLedger, PlantReport, site_message, step_messages};
 use crate::{Presence, PresenceChange, Role};
 use vavswarm_swarm::{SwarmFile, Waits};
 

@@ -10,133 +10,22 @@ use std::sync::mpsc::RecvTimeoutError;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use vavswarm_agents::{KpiConfig, Kpis, RecordReward, ShadowLog, ShadowRow};
-use vavswarm_plant::model::FloorPlan;
+use vavswarm_agents::{ShadowLog, ShadowRow};
 use vavswarm_proto::Topic;
 use vavswarm_proto::v1::episode_control::Kind;
 use vavswarm_proto::v1::{Header, RecordAck, StepRecord, ZoneCommand};
 
 use crate::bus::Incoming;
+use crate::core::plant::EPISODE;
+use crate::core::recorder::RecordSink;
 use crate::journal::Journal;
-use crate::step::EPISODE;
 use crate::{Presence, PresenceChange, Role};
-use vavswarm_run::steps::StepsCsv;
-use vavswarm_run::write_json;
 use vavswarm_swarm::SwarmFile;
 
 const IDLE_EXIT: Duration = Duration::from_secs(600);
 
 /// How often a recorder still waiting for the first record it lacks asks for them again.
 const RESUME_AGAIN: Duration = Duration::from_millis(250);
-
-/// The KPI settings of the swarm's building.
-fn kpi_config(swarm: &SwarmFile) -> KpiConfig {
-    let plan = FloorPlan::builtin(&swarm.scenario.plan)
-        .or_else(|_| FloorPlan::load(&swarm.scenario.plan))
-        .ok();
-    let (floor_area_m2, zone_names) = match &plan {
-        Some(plan) => (
-            plan.total_area(),
-            plan.zones.iter().map(|z| z.name.clone()).collect(),
-        ),
-        None => (
-            f64::NAN,
-            (0..swarm.zones.count)
-                .map(|i| format!("zone {i}"))
-                .collect(),
-        ),
-    };
-    KpiConfig {
-        floor_area_m2,
-        zone_names,
-        ..KpiConfig::default()
-    }
-}
-
-/// What the recorder does with each record, bus or no bus: the KPIs, the reward column and
-/// `steps.csv`; at the end, `summary.json`.
-pub(crate) struct RecordSink {
-    run_id: String,
-    csv: StepsCsv,
-    step_reward: RecordReward,
-    reward_sum: f64,
-    reward_steps: u64,
-    kpis: Kpis,
-    /// Each zone agent's dropped-message count, as its last record carried it.
-    dropped: Vec<u64>,
-}
-
-impl RecordSink {
-    /// A sink writing `steps.csv` into `run_dir`.
-    pub(crate) fn new(swarm: &SwarmFile, run_id: &str, run_dir: &Path) -> Result<Self> {
-        let csv = StepsCsv::create(&run_dir.join("steps.csv"), swarm.zones.count)?;
-        Ok(RecordSink {
-            run_id: run_id.to_string(),
-            csv,
-            step_reward: RecordReward::new(swarm.controller.spec.reward()),
-            reward_sum: 0.0,
-            reward_steps: 0,
-            kpis: Kpis::new(run_id, kpi_config(swarm)),
-            dropped: vec![0; swarm.zones.count as usize],
-        })
-    }
-
-    /// Adds one record: duplicates and strangers are counted by the KPIs, not written.
-    pub(crate) fn add(&mut self, record: &StepRecord) -> Result<()> {
-        if !self.kpis.add(record) {
-            return Ok(());
-        }
-        let reward = self.step_reward.of(record);
-        if reward.is_finite() {
-            self.reward_sum += reward;
-            self.reward_steps += 1;
-        }
-        self.csv.write(record, reward)?;
-        for (slot, zone) in self.dropped.iter_mut().zip(&record.zones) {
-            *slot = (*slot).max(zone.dropped);
-        }
-        Ok(())
-    }
-
-    /// Flushes `steps.csv` and writes `summary.json` into `run_dir`: the KPIs of the records
-    /// it holds, which of the episode's `total` steps it does not (`missing`, as ranges), and
-    /// the shadows' agreement if there are shadows.
-    pub(crate) fn finish(
-        mut self,
-        run_dir: &Path,
-        undecodable: u64,
-        total: u64,
-        missing: &[(u64, u64)],
-        repeated: u64,
-        shadows: Option<serde_json::Value>,
-    ) -> Result<()> {
-        self.csv.flush()?;
-        let dropped_by_zones: u64 = self.dropped.iter().sum();
-        let summary = serde_json::json!({
-            "run_id": self.run_id,
-            "records": {
-                "steps": self.kpis.steps(),
-                "of": total,
-                "missing": missing,
-                "repeated": repeated,
-            },
-            "kpis": self.kpis.summary(),
-            "reward": {
-                "mean_per_step": self.reward_sum / self.reward_steps.max(1) as f64,
-                "sum": self.reward_sum,
-                "steps": self.reward_steps,
-            },
-            "dropped_messages": { "by_zone_agents": dropped_by_zones, "undecodable_at_recorder": undecodable },
-        });
-        let mut summary = summary;
-        if let (Some(shadows), Some(map)) = (shadows, summary.as_object_mut()) {
-            map.insert("shadows".into(), shadows);
-        }
-        write_json(&run_dir.join("summary.json"), &summary)?;
-        tracing::info!(steps = self.kpis.steps(), "summary written");
-        Ok(())
-    }
-}
 
 /// `shadows.csv` being written: the rows of [`ShadowLog`] as they are released.
 struct ShadowSink {

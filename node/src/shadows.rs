@@ -16,7 +16,8 @@ use vavswarm_agents::{Controller, StepInputs, commands};
 use vavswarm_proto::Topic;
 use vavswarm_proto::v1::episode_control::Kind;
 
-use crate::controller::{Gathered, StepGatherer, quantiles_us};
+use crate::controller::{Gathered, StepGatherer};
+use crate::core::controller::quantiles_us;
 use vavswarm_run::write_json;
 use vavswarm_swarm::Role;
 use vavswarm_swarm::SwarmFile;

@@ -9,13 +9,14 @@ use std::sync::mpsc::RecvTimeoutError;
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
-use vavswarm_agents::{ZoneAgent, ZoneAgentConfig};
+use vavswarm_agents::ZoneAgent;
 use vavswarm_proto::Topic;
 use vavswarm_proto::v1::episode_control::Kind;
 use vavswarm_proto::v1::zone_journal_entry::Entry;
 use vavswarm_proto::v1::{ZoneCommand, ZoneJournalEntry, ZoneSensors, ZoneState};
 
 use crate::bus::{Bus, Incoming};
+use crate::core::zone::agent_of;
 use crate::field::FieldZone;
 use crate::journal::Journal;
 use crate::{Presence, PresenceChange, Role};
@@ -123,16 +124,6 @@ fn answer(
             Ok(None)
         }
     }
-}
-
-/// Zone `zone`'s agent as the swarm file configures it (its fall-back: the file's schedule).
-pub(crate) fn agent_of(swarm: &SwarmFile, run_id: &str, zone: u32) -> ZoneAgent {
-    ZoneAgent::new(ZoneAgentConfig {
-        run_id: run_id.to_string(),
-        zone,
-        fallback_after_steps: swarm.timeouts.fallback_after_steps,
-        schedule: swarm.zones.schedule,
-    })
 }
 
 /// What zone `zone`'s agent subscribes to (besides the liveliness tokens): its sensors, the

@@ -256,9 +256,8 @@ struct RunExtras {
 impl RunExtras {
     /// The run in `dir`.
     fn read(dir: &Path) -> RunExtras {
-        let summary = vavswarm_run::read_json(&dir.join("summary.json")).unwrap_or_default();
-        let e = &summary["kpis"]["episodes"][0];
-        let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+        let summary = vavswarm_run::Summary::read(&dir.join("summary.json")).ok();
+        let episode = summary.as_ref().and_then(|s| s.episode());
         let (mut n, mut sum_f, mut max_f, mut min_f, mut sum_rh) =
             (0u64, 0.0, f64::NEG_INFINITY, f64::INFINITY, 0.0);
         // Only the two weather columns, found by name. A row whose weather is missing, does
@@ -291,8 +290,8 @@ impl RunExtras {
         }
         let mean = |sum: f64| if n == 0 { f64::NAN } else { sum / n as f64 };
         RunExtras {
-            offset_f: f(&e["comfort"]["mean_offset_f"]),
-            variance_f2: f(&e["heat_transfer"]["variance_f2"]),
+            offset_f: episode.map_or(f64::NAN, |e| e.comfort.mean_offset_f),
+            variance_f2: episode.map_or(f64::NAN, |e| e.heat_transfer.variance_f2),
             outdoor_mean_f: mean(sum_f),
             outdoor_max_f: if n == 0 { f64::NAN } else { max_f },
             outdoor_min_f: if n == 0 { f64::NAN } else { min_f },

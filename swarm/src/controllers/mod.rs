@@ -1,6 +1,6 @@
-//! The controller kinds a swarm file can name: one table, [`kinds!`] below, lists each kind
+//! The controller kinds a swarm file can name: one table, `kinds!` below, lists each kind
 //! once (its name in a swarm file, its variant of [`ControllerSpec`], its settings type), and
-//! each kind's own file says everything else about it by implementing [`Kind`]: how it is
+//! each kind's own file says everything else about it by implementing `Kind`: how it is
 //! built and loaded, how its settings are checked, whether and how it learns, its seed, how
 //! it is frozen. Adding a controller is its own file here plus one line in the table.
 //!
