@@ -1060,7 +1060,8 @@ mod tests {
         .unwrap();
         std::fs::write(
             tmp.path().join("summary.json"),
-            r#"{"kpis":{"episodes":[{"comfort":{"mean_offset_f":0.25},"heat_transfer":{"variance_f2":0.5}}]}}"#,
+            // A January week's summary, with the two figures read here set to 0.25 and 0.5.
+            include_str!("testdata/summary.json"),
         )
         .unwrap();
         let x = RunExtras::read(tmp.path());
