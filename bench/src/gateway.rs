@@ -45,10 +45,10 @@ struct GatewayBench {
 use vavswarm_run::read_json;
 
 fn round_of(run: &Path) -> Result<Quantiles> {
-    let plant = read_json(&run.join("plant.json"))?;
+    let plant = vavswarm_run::PlantReport::read(run)?;
     Ok(Quantiles {
-        p50_us: plant["barrier_wait_p50_us"].as_f64().unwrap_or(f64::NAN),
-        p99_us: plant["barrier_wait_p99_us"].as_f64().unwrap_or(f64::NAN),
+        p50_us: plant.barrier_wait_p50_us,
+        p99_us: plant.barrier_wait_p99_us,
     })
 }
 

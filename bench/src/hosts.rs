@@ -150,15 +150,15 @@ pub(crate) fn run(end: MonthDay, out: &Path, json: bool) -> Result<()> {
                 String::from_utf8_lossy(&output.stderr)
             );
         }
-        let plant = vavswarm_run::read_json(&run_dir.join("plant.json"))?;
-        steps = plant["steps"].as_u64().unwrap_or(0);
+        let plant = vavswarm_run::PlantReport::read(&run_dir)?;
+        steps = plant.steps;
         let loopback = runs.first().map_or(seconds, |r| r.seconds);
         let run = HostsRun {
             setup: setup.label(),
             seconds,
             ratio_to_loopback: seconds / loopback,
-            round_p50_us: plant["barrier_wait_p50_us"].as_f64().unwrap_or(f64::NAN),
-            round_p99_us: plant["barrier_wait_p99_us"].as_f64().unwrap_or(f64::NAN),
+            round_p50_us: plant.barrier_wait_p50_us,
+            round_p99_us: plant.barrier_wait_p99_us,
         };
         eprintln!("  {:<40} {:.2} s", run.setup, run.seconds);
         runs.push(run);

@@ -539,15 +539,14 @@ fn swarm(end: MonthDay, out: &std::path::Path, json: bool) -> Result<()> {
             Harness::Swarm { bus, durable },
         )?;
         eprintln!("  swarm, {name:<18} {swarm_s:.2} s");
-        let plant: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(run_dir.join("plant.json"))?)?;
+        let plant = vavswarm_run::PlantReport::read(&run_dir)?;
         swarms.push(SwarmRun {
             bus,
             durable,
             swarm_s,
             ratio: swarm_s / alone_s,
-            round_trip_p50_us: plant["barrier_wait_p50_us"].as_f64().unwrap_or(f64::NAN),
-            round_trip_p99_us: plant["barrier_wait_p99_us"].as_f64().unwrap_or(f64::NAN),
+            round_trip_p50_us: plant.barrier_wait_p50_us,
+            round_trip_p99_us: plant.barrier_wait_p99_us,
             cpu_per_step: cpu_per_step(&run_dir, steps),
         });
     }
@@ -811,8 +810,7 @@ fn dqn(end: MonthDay, steps: u32, out: &std::path::Path, json: bool) -> Result<(
         dqn_acting: in_process(&acting_only, "dqn-acting-in-process")?,
         dqn_training: in_process(&dqn_controller, "dqn-in-process")?,
     };
-    let controller: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("dqn/controller.json"))?)?;
+    let controller = vavswarm_run::ControllerReport::read(&out.join("dqn"))?;
     let report = DqnBench {
         gradient_step_goal_ms: 0.5,
         gradient_step_ratio_to_plain: learner.gradient_step_ms / learner.plain_candle_step_ms,
@@ -830,8 +828,8 @@ fn dqn(end: MonthDay, steps: u32, out: &std::path::Path, json: bool) -> Result<(
         in_process,
         year_epoch_goal_s: 45.0,
         controller: serde_json::json!({
-            "decide_us": controller["decide_us"],
-            "learning_us": controller["after_decision_us"],
+            "decide_us": controller.decide_us,
+            "learning_us": controller.after_decision_us,
         }),
     };
     write_json(&out.join("bench-dqn.json"), &report)?;

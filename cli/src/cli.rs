@@ -211,7 +211,7 @@ fn run(command: Command, verbose: u8) -> Result<()> {
             let report = simulate::simulate(&engine()?, &scenario, args.control, &out, true)?;
             simulate::write_baseline(&out, &report)?;
             if args.json.json {
-                output::print_json(&report)
+                output::print_json(&report.to_json()?)
             } else {
                 simulate::print_baseline(&report, &out);
                 Ok(())

@@ -58,17 +58,36 @@ fn simulate_reports_energy_and_zone_figures_as_json_and_files() {
         serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
             .unwrap();
     assert_eq!(written, report);
+    assert_eq!(
+        (&report["version"], &report["run"]),
+        (&1.into(), &"simulate".into())
+    );
     let steps = std::fs::read_to_string(out_dir.join("steps.csv")).unwrap();
     assert_eq!(
         steps.lines().count(),
         1 + 2 * 24 * 12,
         "a header and one row per step"
     );
-    assert!(
-        std::fs::read_to_string(out_dir.join("summary.csv"))
-            .unwrap()
-            .contains("hvac_electricity,")
+    // Each table is one header and its rows, for one `read_csv`.
+    let zones = std::fs::read_to_string(out_dir.join("zones.csv")).unwrap();
+    assert_eq!(
+        zones.lines().collect::<Vec<_>>()[0],
+        "zone,floor_area_m2,mean_temperature_f"
     );
+    assert_eq!(zones.lines().count(), 1 + 6);
+    let figures = std::fs::read_to_string(out_dir.join("figures.csv")).unwrap();
+    let hvac = figures
+        .lines()
+        .find_map(|l| l.strip_prefix("hvac_electricity,"))
+        .expect("an hvac_electricity row");
+    let (value, unit) = hvac.split_once(',').unwrap();
+    assert_eq!(unit, "MJ");
+    assert!((value.parse::<f64>().unwrap() - e["hvac"].as_f64().unwrap()).abs() < 1e-3);
+    assert!(
+        figures.lines().all(|l| l.split(',').count() == 3),
+        "{figures}"
+    );
+    assert!(!out_dir.join("summary.csv").exists());
 }
 
 #[test]

@@ -375,10 +375,7 @@ fn location_rows(
 
 /// The wall time a finished run's plant recorded (`plant.json`), NaN if it has none.
 fn run_seconds(dir: &Path) -> f64 {
-    train::read_json(&dir.join("plant.json"))
-        .ok()
-        .and_then(|p| p["seconds"].as_f64())
-        .unwrap_or(f64::NAN)
+    vavswarm_run::PlantReport::read(dir).map_or(f64::NAN, |p| p.seconds)
 }
 
 /// The paper's table (Wang et al., comparison of methods): saving %, temperature violation

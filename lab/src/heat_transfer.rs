@@ -10,9 +10,10 @@ use vavswarm_plant::energyplus::Engine;
 use vavswarm_plant::model::Variant;
 use vavswarm_plant::scenario::Scenario;
 
+use crate::simulate;
 use crate::simulate::Control;
 use crate::simulate::write_baseline;
-use crate::simulate::{self, BaselineReport};
+use vavswarm_run::SimulateSummary;
 use vavswarm_run::{thousands, write_json};
 
 /// The paper's figures (Table "Heat Transfer Test in Open and Close Offices").
@@ -40,8 +41,8 @@ pub(crate) const PAPER_OPEN: PaperFigures = PaperFigures {
 /// Both runs and the comparison.
 #[derive(Debug, Clone, Serialize)]
 pub struct HeatTransferTable {
-    pub closed: BaselineReport,
-    pub open: BaselineReport,
+    pub closed: SimulateSummary,
+    pub open: SimulateSummary,
     /// How much more HVAC electricity the closed office uses than the open one, %.
     pub closed_more_pct: f64,
     pub(crate) paper_closed: PaperFigures,

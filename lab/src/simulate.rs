@@ -4,9 +4,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use clap::ValueEnum;
 use indicatif::ProgressBar;
-use serde::Serialize;
 use vavswarm_agents::{BuildingSchedule, RecordReward, RewardConfig, SpreadFigures, ZoneSpread};
 use vavswarm_plant::energyplus::{
     self, Actuation, Decision, Engine, Observation, RunSummary, StepHandler, ZoneInfo,
@@ -21,60 +19,10 @@ use vavswarm_run::steps::StepsCsv;
 /// The run id in the records of a simulation (they go to no bus).
 const RUN_ID: &str = "simulate";
 
-/// Who sets the thermostats in a baseline run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Control {
-    /// The model's own thermostat schedule (no actuation at all).
-    Model,
-    /// vavswarm's copy of the building schedule, written through the actuators every step.
-    Schedule,
-}
+pub use vavswarm_run::Control;
+use vavswarm_run::{EnergyMj, SimulateSummary, ZoneFigure};
 
 const J_PER_MJ: f64 = 1e6;
-
-/// HVAC electricity of a run, MJ.
-#[derive(Debug, Clone, Serialize)]
-pub(crate) struct EnergyMj {
-    pub hvac: f64,
-    pub heating: f64,
-    pub cooling: f64,
-    pub fans: f64,
-    /// HVAC electricity not in the three (e.g. pumps, heat rejection); zero for our plans.
-    pub other: f64,
-}
-
-/// One zone's figures.
-#[derive(Debug, Clone, Serialize)]
-pub(crate) struct ZoneFigure {
-    pub name: String,
-    pub floor_area_m2: f64,
-    pub mean_temperature_f: f64,
-}
-
-/// What `vavswarm simulate` reports.
-#[derive(Debug, Clone, Serialize)]
-pub struct BaselineReport {
-    pub scenario: Scenario,
-    pub location: String,
-    pub control: Control,
-    pub energyplus_version: String,
-    pub days: u32,
-    pub steps: u64,
-    pub steps_per_hour: u32,
-    pub(crate) energy_mj: EnergyMj,
-    /// HVAC electricity per floor area, kWh/m².
-    pub energy_kwh_per_m2: f64,
-    pub(crate) zones: Vec<ZoneFigure>,
-    /// Mean zone temperature over zones and steps, °F.
-    pub mean_temperature_f: f64,
-    /// Mean instantaneous spread between the warmest and the coldest zone, °F.
-    pub delta_t_f: f64,
-    /// Mean instantaneous variance of the zone temperatures, °F².
-    pub variance_f2: f64,
-    /// Wall-clock seconds of the EnergyPlus run.
-    pub seconds: f64,
-}
 
 /// The run's controller: the model's schedule or ours, plus the records (the swarm's
 /// `StepRecord`s, so `steps.csv` has the swarm's columns).
@@ -180,7 +128,7 @@ pub fn simulate(
     control: Control,
     out: &Path,
     progress: bool,
-) -> Result<BaselineReport> {
+) -> Result<SimulateSummary> {
     let label = scenario
         .variant
         .map(|v| v.to_string())
@@ -201,7 +149,7 @@ pub(crate) fn simulate_with(
     control: Control,
     out: &Path,
     progress: ProgressBar,
-) -> Result<BaselineReport> {
+) -> Result<SimulateSummary> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let prepared = scenario.prepare(engine)?;
     let recorder = Recorder {
@@ -245,7 +193,7 @@ fn report(
     control: Control,
     summary: &RunSummary,
     spread: &SpreadFigures,
-) -> BaselineReport {
+) -> SimulateSummary {
     let e = summary.energy;
     let energy_mj = EnergyMj {
         hvac: e.hvac_j / J_PER_MJ,
@@ -256,7 +204,7 @@ fn report(
     };
     let area: f64 = summary.zones.iter().map(|z| z.floor_area_m2).sum();
     let steps_per_day = u64::from(summary.steps_per_hour.max(1)) * 24;
-    BaselineReport {
+    SimulateSummary {
         scenario: scenario.clone(),
         location: location.to_string(),
         control,
@@ -283,25 +231,30 @@ fn report(
     }
 }
 
-/// `summary.json` and `summary.csv` (one row per zone, then the whole office) of a baseline.
-pub fn write_baseline(out: &Path, report: &BaselineReport) -> Result<()> {
-    vavswarm_run::write_json(&out.join("summary.json"), report)?;
-    let mut csv = String::from("zone,floor_area_m2,mean_temperature_f\n");
+/// A simulation's `summary.json`, and its tables that each load with one `read_csv`:
+/// `zones.csv` (one row per zone) and `figures.csv` (the whole office's figures, with units).
+pub fn write_baseline(out: &Path, report: &SimulateSummary) -> Result<()> {
+    report.write(&out.join("summary.json"))?;
+    let mut zones = csv::Writer::from_writer(Vec::new());
+    zones.write_record(["zone", "floor_area_m2", "mean_temperature_f"])?;
     for z in &report.zones {
-        csv.push_str(&format!(
-            "{},{:.2},{:.3}\n",
-            z.name, z.floor_area_m2, z.mean_temperature_f
-        ));
+        zones.write_record([
+            z.name.clone(),
+            format!("{:.2}", z.floor_area_m2),
+            format!("{:.3}", z.mean_temperature_f),
+        ])?;
     }
-    csv.push_str("\nfigure,value,unit\n");
+    vavswarm_run::write_whole(&out.join("zones.csv"), &zones.into_inner()?)?;
+    let mut figures = csv::Writer::from_writer(Vec::new());
+    figures.write_record(["figure", "value", "unit"])?;
     for (name, value, unit) in baseline_figures(report) {
-        csv.push_str(&format!("{name},{value:.4},{unit}\n"));
+        figures.write_record([name, &format!("{value:.4}"), unit])?;
     }
-    vavswarm_run::write_whole(&out.join("summary.csv"), csv.as_bytes())
+    vavswarm_run::write_whole(&out.join("figures.csv"), &figures.into_inner()?)
 }
 
 /// The headline figures of a baseline as (name, value, unit).
-pub(crate) fn baseline_figures(r: &BaselineReport) -> Vec<(&'static str, f64, &'static str)> {
+pub(crate) fn baseline_figures(r: &SimulateSummary) -> Vec<(&'static str, f64, &'static str)> {
     vec![
         ("hvac_electricity", r.energy_mj.hvac, "MJ"),
         ("heating_electricity", r.energy_mj.heating, "MJ"),
@@ -316,7 +269,7 @@ pub(crate) fn baseline_figures(r: &BaselineReport) -> Vec<(&'static str, f64, &'
 }
 
 /// The human-readable report of `vavswarm simulate`.
-pub fn print_baseline(r: &BaselineReport, out: &Path) {
+pub fn print_baseline(r: &SimulateSummary, out: &Path) {
     let e = &r.energy_mj;
     let share = |part: f64| {
         if e.hvac > 0.0 {

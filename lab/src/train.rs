@@ -99,8 +99,7 @@ pub(crate) struct RunOptions {
 /// checkpoint with the records it has; its plant says it stopped early, and it is not reused.
 pub(crate) fn finished(dir: &Path) -> bool {
     dir.join("summary.json").is_file()
-        && read_json(&dir.join("plant.json"))
-            .is_ok_and(|plant| plant["stopped_early"].as_bool() == Some(false))
+        && vavswarm_run::PlantReport::read(dir).is_ok_and(|plant| !plant.stopped_early)
 }
 
 /// What one launch measured (from its summary.json and controller.json).
@@ -133,9 +132,9 @@ impl RunFigures {
             .episode()
             .with_context(|| format!("{} holds no episode", path.display()))?;
         let hvac_mj = e.energy.hvac_mj.unwrap_or(f64::NAN);
-        let parameters = read_json(&dir.join("controller.json"))
+        let parameters = vavswarm_run::ControllerReport::read(dir)
             .ok()
-            .and_then(|c| c["controller"]["parameters"].as_u64());
+            .and_then(|c| c.parameters());
         Ok(RunFigures {
             run_folder: dir.to_path_buf(),
             hvac_mj,

@@ -16,9 +16,8 @@ use vavswarm_proto::Topic;
 use vavswarm_proto::v1::{EpisodeControl, Header, episode_control};
 
 use vavswarm_node::bus::{self, Bus, Incoming, MeshPeer};
-use vavswarm_node::step::PlantReport;
-use vavswarm_run::Summary;
 use vavswarm_run::console::shows_on_console;
+use vavswarm_run::{PlantReport, Summary};
 use vavswarm_security::Role as SecurityRole;
 use vavswarm_swarm::Role;
 use vavswarm_swarm::{BusMode, Restart, SwarmFile};
@@ -706,8 +705,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
 /// What a finished run lacks, in words: a run is complete only when the recorder holds a
 /// record of every step the plant simulated and its energy is the plant's, to the bit.
 fn holes(run_dir: &Path) -> Vec<String> {
-    let plant: Option<PlantReport> =
-        read_json(&run_dir.join("plant.json")).and_then(|v| serde_json::from_value(v).ok());
+    let plant = PlantReport::read(run_dir).ok();
     let summary = Summary::read(&run_dir.join("summary.json")).ok();
     let (Some(plant), Some(summary)) = (plant, summary) else {
         return vec![
@@ -846,10 +844,6 @@ fn wait_for_exit(nodes: &mut [Node], timeout: Duration) {
     }
 }
 
-fn read_json(path: &Path) -> Option<serde_json::Value> {
-    vavswarm_run::read_json(path).ok()
-}
-
 /// Prints the run's KPIs and its verdict; returns whether it completed: the episode ran to its
 /// end (`ended`, or why not) and the records have no hole.
 fn report(
@@ -863,7 +857,7 @@ fn report(
     problems.extend(holes(run_dir));
     let completed = problems.is_empty();
     let summary = Summary::read(&run_dir.join("summary.json")).ok();
-    let plant = read_json(&run_dir.join("plant.json"));
+    let plant = PlantReport::read(run_dir).ok();
     let baseline_mj = match baseline {
         Some(path) => Some(
             Summary::read(path)

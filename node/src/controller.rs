@@ -27,7 +27,7 @@ use crate::bus::Incoming;
 use crate::core::controller::{controller_of, finish};
 use crate::journal::Journal;
 use crate::{Presence, Role};
-use vavswarm_swarm::{SwarmFile, Waits};
+use vavswarm_swarm::{ControllerNodeConfig, Gathering, Waits};
 
 const IDLE_EXIT: Duration = Duration::from_secs(600);
 
@@ -98,21 +98,20 @@ pub(crate) struct StepGatherer {
 }
 
 impl StepGatherer {
-    pub(crate) fn new(swarm: &SwarmFile, run_id: &str, gives_up_passed_steps: bool) -> Self {
+    pub(crate) fn new(gathering: &Gathering, run_id: &str, gives_up_passed_steps: bool) -> Self {
+        let timeouts = &gathering.timeouts;
         // Decide a step on partial inputs once this long has passed: half the zones' command
         // wait (deadline runs), or the stall bound (presence runs, where a step is otherwise
         // decided without a zone only once that zone is gone).
-        let patience = match swarm.timeouts.waits {
-            Waits::Deadline => swarm.timeouts.command() / 2,
-            Waits::Presence => swarm.timeouts.command_wait(),
+        let patience = match timeouts.waits {
+            Waits::Deadline => timeouts.command() / 2,
+            Waits::Presence => timeouts.command_wait(),
         };
         StepGatherer {
             collector: StepCollector::new(run_id),
             presence: Presence::default(),
-            zone_names: (0..swarm.zones.count)
-                .map(|i| Role::Zone(i).name())
-                .collect(),
-            waits: swarm.timeouts.waits,
+            zone_names: (0..gathering.zones).map(|i| Role::Zone(i).name()).collect(),
+            waits: timeouts.waits,
             patience,
             oldest_open: None,
             last_heard: Instant::now(),
@@ -227,14 +226,14 @@ impl StepGatherer {
     }
 }
 
-pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
-    let mut controller = controller_of(swarm)?;
+pub(crate) fn run(node: &ControllerNodeConfig, run_dir: &Path, link: &super::Link) -> Result<()> {
+    let mut controller = controller_of(&node.controller)?;
     let (mut journal, given) = Journal::<ControllerJournalEntry>::open_if(
-        swarm.durable,
+        node.bus.durable,
         &run_dir.join("controller").join("journal.pb"),
     )?;
-    let (run_id, mut bus, tx, events) = super::join(swarm, link)?;
-    let mut gatherer = StepGatherer::new(swarm, &run_id, true);
+    let (run_id, mut bus, tx, events) = super::join(&node.bus, link)?;
+    let mut gatherer = StepGatherer::new(&node.gathering, &run_id, true);
     // The last step decided and its commands, to answer a zone that asks again (it started
     // again, or the plant did, or this controller did).
     let mut last: Option<Decided> = None;
@@ -252,7 +251,7 @@ pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Resu
     bus.subscribe(&bus.keys.all_zones("state"), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx.clone())?;
     bus.watch_alive(tx)?;
-    bus.declare_publishers((0..swarm.zones.count).map(Topic::ZoneCommand))?;
+    bus.declare_publishers((0..node.bus.zones).map(Topic::ZoneCommand))?;
     bus.declare_alive(&Role::Controller.name())?;
 
     let (mut decide_us, mut learn_us) = (Vec::new(), Vec::new());
@@ -286,7 +285,7 @@ pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Resu
                 }
                 Kind::Stop => {
                     return finish(
-                        swarm,
+                        &node.controller,
                         run_dir,
                         controller.as_ref(),
                         &mut decide_us,

@@ -22,8 +22,9 @@ use vavswarm_plant::energyplus::handoff::Handoff;
 use vavswarm_plant::energyplus::{self, Decision, Engine, Observation, ZoneInfo, ZoneSetpoints};
 use vavswarm_proto::v1::{SiteObservation, StepRecord, ZoneState};
 
-use crate::core::plant::{EPISODE, PlantLedger, PlantReport, step_messages};
+use crate::core::plant::{EPISODE, PlantLedger, step_messages};
 use crate::core::recorder::RecordSink;
+use vavswarm_run::PlantReport;
 use vavswarm_swarm::SwarmFile;
 
 /// A step for the controller thread to decide.
@@ -216,7 +217,7 @@ pub fn run(
     let outcome = run_controller(swarm, run_dir, controller, show_progress, interrupted)?;
     if let Some((controller, mut decide_us, mut learn_us)) = outcome.controller {
         crate::core::controller::finish(
-            swarm,
+            &swarm.controller,
             run_dir,
             controller.as_ref(),
             &mut decide_us,
@@ -246,7 +247,7 @@ pub fn run_controller(
     let controller = controller.map(ControllerThread::start);
     let agents = (0..swarm.zones.count)
         .map(|zone| {
-            let mut agent = crate::core::zone::agent_of(swarm, &run_id, zone);
+            let mut agent = ZoneAgent::new(swarm.zone_agent(&run_id, zone));
             agent.start_episode(EPISODE);
             agent
         })
@@ -256,7 +257,13 @@ pub fn run_controller(
         run_id: run_id.clone(),
         agents,
         controller,
-        sink: RecordSink::new(swarm, &run_id, run_dir)?,
+        sink: RecordSink::new(
+            &run_id,
+            run_dir,
+            swarm.zones.count,
+            swarm.kpi_config(),
+            swarm.controller.spec.reward(),
+        )?,
         ledger: PlantLedger::default(),
         progress: vavswarm_run::console::day_progress(days, &run_id, show_progress),
         first_day: swarm.scenario.run_period.begin.day_of_year(),
@@ -302,7 +309,7 @@ pub fn run_controller(
         barrier_wait_p99_us: 0.0,
         seconds: started.elapsed().as_secs_f64(),
     };
-    vavswarm_run::write_json(&run_dir.join("plant.json"), &report)?;
+    report.write(run_dir)?;
     Ok(Outcome {
         completed: !summary.stopped_early,
         controller,

@@ -18,8 +18,8 @@ use vavswarm_proto::Topic;
 use vavswarm_proto::v1::{Mode, ZoneActuation, ZoneReading};
 
 use crate::bus::Bus;
-use crate::core::controller::quantiles_us;
-use vavswarm_swarm::SwarmFile;
+use vavswarm_run::Quantiles;
+use vavswarm_swarm::FieldDevice;
 
 /// Zone `zone`'s field device and its gateway.
 pub(crate) struct FieldZone {
@@ -49,18 +49,14 @@ struct GatewayReport<'a> {
     still_held: Vec<String>,
     /// A poll that reached the device, and a write of a changed command with its read-back,
     /// µs: p50, p99 and how many.
-    poll_us: serde_json::Value,
-    write_us: serde_json::Value,
+    poll_us: Quantiles,
+    write_us: Quantiles,
 }
 
 impl FieldZone {
-    /// The gateway of zone `zone`'s device, as the swarm file configures it.
-    pub(crate) fn of(swarm: &SwarmFile, run_id: &str, zone: u32) -> Result<FieldZone> {
-        let device = swarm
-            .zones
-            .devices
-            .get(zone as usize)
-            .with_context(|| format!("zones.devices has no device for zone {zone}"))?;
+    /// The gateway of zone `zone`'s device.
+    pub(crate) fn of(field: &FieldDevice, run_id: &str, zone: u32) -> Result<FieldZone> {
+        let device = &field.device;
         let map = device
             .point_map(DeviceKind::Zone)
             .with_context(|| format!("zones.devices[{zone}]"))?;
@@ -71,7 +67,7 @@ impl FieldZone {
         Ok(FieldZone {
             zone,
             run_id: run_id.to_string(),
-            gateway: Gateway::new(device.config().device(), map, swarm.zones.gateway),
+            gateway: Gateway::new(device.config().device(), map, field.gateway),
             rt,
             next_poll: Instant::now(),
             wanted: None,
@@ -200,8 +196,8 @@ impl FieldZone {
             online_at_end: self.gateway.is_online(),
             counters: self.gateway.counters(),
             still_held,
-            poll_us: quantiles_us(&mut self.poll_us),
-            write_us: quantiles_us(&mut self.write_us),
+            poll_us: Quantiles::of(&mut self.poll_us),
+            write_us: Quantiles::of(&mut self.write_us),
         };
         vavswarm_run::write_json(&node_dir.join("gateway.json"), &report)
     }

@@ -1,5 +1,7 @@
-//! The swarm's node processes. Each reads the resolved swarm file, joins the bus, and loops
-//! over typed events handing each to the plain-Rust logic of `vavswarm-agents`.
+//! The swarm's node processes. Each reads the resolved swarm file, takes its own settings
+//! from it (`vavswarm_swarm::ZoneNodeConfig`, `PlantNodeConfig`, ...: the loops never see the
+//! whole file), joins the bus, and loops over typed events handing each to the plain-Rust
+//! logic of `vavswarm-agents` and this crate's transport-free step core.
 
 #![warn(unreachable_pub)]
 // The doc comments of clap arguments are the command's help text, where `<name>` is a placeholder.
@@ -19,7 +21,7 @@ mod shadows;
 mod site;
 pub mod step {
     //! The plant's side of a step, as other crates use it.
-    pub use crate::core::plant::{EPISODE, PlantLedger, PlantReport, site_message};
+    pub use crate::core::plant::{EPISODE, PlantLedger, site_message};
 }
 mod zone;
 
@@ -35,7 +37,7 @@ pub use vavswarm_swarm::{NodeKind, Role};
 
 use crate::bus::{Bus, Incoming, MeshPeer};
 use vavswarm_security::zenoh_tls::TlsFiles;
-use vavswarm_swarm::SwarmFile;
+use vavswarm_swarm::{NodeBus, PlantNodeConfig, SwarmFile};
 
 /// `vavswarm node <kind>`: one node of a swarm (the launcher starts these).
 #[derive(Args, Debug)]
@@ -167,32 +169,29 @@ pub fn run(args: NodeArgs) -> Result<()> {
         tls,
     )?;
     let run_dir = args.swarm.parent().map(PathBuf::from).unwrap_or_default();
+    // Each node gets its own settings, not the whole file.
     let outcome = match role {
-        Role::Plant => plant::run(&swarm, &run_dir, &link),
-        Role::Zone(zone) => zone::run(&swarm, &run_dir, zone, &link),
-        Role::Controller => controller::run(&swarm, &run_dir, &link),
-        Role::Recorder => recorder::run(&swarm, &run_dir, &link),
-        Role::Site => site::run(&swarm, &run_dir, &link),
-        Role::Shadows => shadows::run(&swarm, &run_dir, &link),
+        Role::Plant => plant::run(&swarm.plant_node()?, &run_dir, &link),
+        Role::Zone(zone) => zone::run(&swarm.zone_node(zone)?, &run_dir, &link),
+        Role::Controller => controller::run(&swarm.controller_node()?, &run_dir, &link),
+        Role::Recorder => recorder::run(&swarm.recorder_node()?, &run_dir, &link),
+        Role::Site => site::run(&swarm.site_node()?, &run_dir, &link),
+        Role::Shadows => shadows::run(&swarm.shadows_node()?, &run_dir, &link),
     };
     let name = role.name();
     cpu::record(&run_dir, &name);
     outcome
 }
 
-/// Joins the swarm's bus: the run id, the connection, and the channel its subscriptions
+/// Joins the run's bus: the run id, the connection, and the channel its subscriptions
 /// deliver to (sender and the node's receiving end).
-pub fn join(
-    swarm: &SwarmFile,
+pub(crate) fn join(
+    node: &NodeBus,
     link: &Link,
 ) -> Result<(String, Bus, Sender<Incoming>, Receiver<Incoming>)> {
-    let run_id = swarm
-        .run_id
-        .clone()
-        .context("the swarm file has no run id")?;
     let (tx, events) = std::sync::mpsc::channel();
-    let bus = link.connect(&run_id, swarm.bus.low_latency, swarm.timeouts.startup())?;
-    Ok((run_id, bus, tx, events))
+    let bus = link.connect(&node.run_id, node.low_latency, node.startup)?;
+    Ok((node.run_id.clone(), bus, tx, events))
 }
 
 /// The next event within `wait`, as `recv_timeout` gives it, but spinning (yielding the core
@@ -292,16 +291,26 @@ impl Presence {
     }
 }
 
-/// The stepper's start-up wait: every other node of `swarm` alive within `timeouts.startup_s`,
-/// a missing one named with its host; returns who is there.
-pub fn wait_for_swarm(events: &Receiver<Incoming>, swarm: &SwarmFile) -> Result<Presence> {
+/// The stepper's start-up wait: every other node of the swarm alive within
+/// `timeouts.startup_s`, a missing one named with its host; returns who is there.
+pub(crate) fn wait_for_swarm(
+    events: &Receiver<Incoming>,
+    plant: &PlantNodeConfig,
+) -> Result<Presence> {
     let mut presence = Presence::default();
+    let expected: Vec<String> = plant.expected.iter().map(|(n, _)| n.clone()).collect();
     wait_for_nodes(
         events,
-        &swarm.expected_nodes(),
-        swarm.timeouts.startup(),
+        &expected,
+        plant.bus.startup,
         &mut presence,
-        &|node| swarm.node_label(node),
+        &|node| {
+            plant
+                .expected
+                .iter()
+                .find(|(n, _)| n == node)
+                .map_or_else(|| node.to_string(), |(_, label)| label.clone())
+        },
     )?;
     Ok(presence)
 }

@@ -24,10 +24,11 @@ use vavswarm_proto::Topic;
 use vavswarm_proto::v1::*;
 
 use crate::bus::{Bus, Incoming};
-use crate::core::plant::{EPISODE, PlantLedger, PlantReport, site_message, step_messages};
+use crate::core::plant::{EPISODE, PlantLedger, site_message, step_messages};
 use crate::journal::Journal;
 use crate::{Presence, PresenceChange, Role};
-use vavswarm_swarm::{SwarmFile, Waits};
+use vavswarm_run::PlantReport;
+use vavswarm_swarm::{PlantNodeConfig, Waits};
 
 /// How long a present zone is waited for before its sensors are sent again.
 const RESEND_AFTER: Duration = Duration::from_secs(1);
@@ -160,26 +161,26 @@ pub(crate) struct PlantNode {
 }
 
 impl PlantNode {
-    /// The plant side of `swarm`'s lock-step on `bus`, with the journal a restarted plant
-    /// re-runs (`replay`).
+    /// The plant side of the lock-step on `bus`, with the journal a restarted plant re-runs
+    /// (`replay`).
     pub(crate) fn new(
-        swarm: &SwarmFile,
+        config: &PlantNodeConfig,
         (bus, events, run_id): (Bus, Receiver<Incoming>, String),
         presence: Presence,
         journal: Journal<PlantJournalStep>,
         replay: Vec<PlantJournalStep>,
     ) -> Self {
-        let mut backlog = Backlog::new(swarm.recorder.backlog_steps as usize, swarm.durable);
+        let mut backlog = Backlog::new(config.backlog_steps as usize, config.bus.durable);
         backlog.resend_at_next_ack = !replay.is_empty();
         PlantNode {
             bus,
             events,
             run_id,
-            barrier: swarm.plant.barrier,
-            waits: swarm.timeouts.waits,
-            actuation_wait: swarm.timeouts.actuation_wait(),
+            barrier: config.barrier,
+            waits: config.timeouts.waits,
+            actuation_wait: config.timeouts.actuation_wait(),
             zones: 0,
-            expected_zones: swarm.zones.count as usize,
+            expected_zones: config.bus.zones as usize,
             ledger: PlantLedger::default(),
             presence,
             backlog,
@@ -497,26 +498,27 @@ pub(crate) fn publishes(zones: u32) -> impl Iterator<Item = Topic> {
 }
 
 /// Runs the plant node until the episode ends; writes `plant.json` into `run_dir`.
-pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
+pub(crate) fn run(config: &PlantNodeConfig, run_dir: &Path, link: &super::Link) -> Result<()> {
     let (journal, replay) = Journal::<PlantJournalStep>::open_if(
-        swarm.durable,
+        config.bus.durable,
         &run_dir.join("plant").join("journal.pb"),
     )?;
     let resuming = !replay.is_empty();
-    let (run_id, mut bus, tx, events) = super::join(swarm, link)?;
+    let (run_id, mut bus, tx, events) = super::join(&config.bus, link)?;
     bus.subscribe(&bus.keys.all_zones("actuation"), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::RecordAck), tx.clone())?;
     bus.watch_alive(tx)?;
-    bus.declare_publishers(publishes(swarm.zones.count))?;
+    bus.declare_publishers(publishes(config.bus.zones))?;
     bus.declare_alive(&Role::Plant.name())?;
 
     let engine = Engine::find_or_provision()?;
-    let prepared = swarm.scenario.prepare(&engine)?;
-    let presence = super::wait_for_swarm(&events, swarm)?;
+    let scenario = &config.scenario;
+    let prepared = scenario.prepare(&engine)?;
+    let presence = super::wait_for_swarm(&events, config)?;
 
     let total_steps =
-        u64::from(swarm.scenario.run_period.days()) * 24 * u64::from(swarm.scenario.steps_per_hour);
+        u64::from(scenario.run_period.days()) * 24 * u64::from(scenario.steps_per_hour);
     // `total_steps`: the episode's length at START, the records published at STOP (fewer
     // when the run was stopped early).
     let episode = |kind, reason: &str, step, total_steps| {
@@ -537,7 +539,7 @@ pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Resu
     }
 
     let node = PlantNode::new(
-        swarm,
+        config,
         (bus, events, run_id.clone()),
         presence,
         journal,
@@ -570,7 +572,7 @@ pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Resu
         resumed_at_step: resuming.then_some(node.replay.len() as u64),
         seconds: started.elapsed().as_secs_f64(),
     };
-    conclude(&mut node, swarm, run_dir, &stop, ended)
+    conclude(&mut node, config, run_dir, &stop, ended)
 }
 
 /// The plant's episode START or STOP: `total_steps` is the episode's length at START, the
@@ -610,12 +612,12 @@ pub(crate) struct Ended {
 /// writes `plant.json`.
 pub(crate) fn conclude(
     node: &mut PlantNode,
-    swarm: &SwarmFile,
+    config: &PlantNodeConfig,
     run_dir: &Path,
     stop: &EpisodeControl,
     ended: Ended,
 ) -> Result<()> {
-    finish(node, swarm, stop)?;
+    finish(node, config.bus.startup, stop)?;
     let mut waits = std::mem::take(&mut node.waits_us);
     waits.sort_by(f64::total_cmp);
     let report = PlantReport {
@@ -634,7 +636,7 @@ pub(crate) fn conclude(
         barrier_wait_p99_us: vavswarm_run::percentile(&waits, 0.99).unwrap_or(0.0),
         seconds: ended.seconds,
     };
-    vavswarm_run::write_json(&run_dir.join("plant.json"), &report)?;
+    report.write(run_dir)?;
     tracing::info!(steps = ended.steps, reason = stop.reason, "episode ended");
     // Give the last messages time to leave before the session closes.
     std::thread::sleep(Duration::from_millis(200));
@@ -644,9 +646,8 @@ pub(crate) fn conclude(
 /// Announces the episode's end and waits until the recorder has every record and has written
 /// its summary, sending it what it lacks (a recorder restarted at the end gets the records
 /// and the STOP again); at most the start-up timeout after it was last heard from.
-fn finish(node: &mut PlantNode, swarm: &SwarmFile, stop: &EpisodeControl) -> Result<()> {
+fn finish(node: &mut PlantNode, patience: Duration, stop: &EpisodeControl) -> Result<()> {
     node.bus.put(&Topic::Episode, stop)?;
-    let patience = swarm.timeouts.startup();
     let mut last_heard = Instant::now();
     let recorder = Role::Recorder.name();
     while !node.backlog.finished {

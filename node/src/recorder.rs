@@ -20,7 +20,7 @@ use crate::core::plant::EPISODE;
 use crate::core::recorder::RecordSink;
 use crate::journal::Journal;
 use crate::{Presence, PresenceChange, Role};
-use vavswarm_swarm::SwarmFile;
+use vavswarm_swarm::RecorderNodeConfig;
 
 const IDLE_EXIT: Duration = Duration::from_secs(600);
 
@@ -36,20 +36,16 @@ struct ShadowSink {
 
 impl ShadowSink {
     /// A sink for the swarm's shadows; `None` without any.
-    fn open(swarm: &SwarmFile, run_id: &str, run_dir: &Path) -> Result<Option<Self>> {
-        if swarm.shadow.is_empty() {
+    fn open(node: &RecorderNodeConfig, run_id: &str, run_dir: &Path) -> Result<Option<Self>> {
+        if node.shadows.is_empty() {
             return Ok(None);
         }
-        let names = swarm
-            .shadow
-            .iter()
-            .map(|s| s.controller.name.clone())
-            .collect();
+        let names = node.shadows.clone();
         let path = run_dir.join("shadows.csv");
         let csv = csv::Writer::from_path(&path)
             .with_context(|| format!("cannot write {}", path.display()))?;
         Ok(Some(ShadowSink {
-            log: ShadowLog::new(run_id, EPISODE, swarm.zones.count as usize, names),
+            log: ShadowLog::new(run_id, EPISODE, node.bus.zones as usize, names),
             csv,
             path,
         }))
@@ -108,12 +104,18 @@ struct RecordStore {
 
 impl RecordStore {
     /// Opens the run's journal and replays what it holds into a new sink.
-    fn open(swarm: &SwarmFile, run_id: &str, run_dir: &Path) -> Result<Self> {
+    fn open(node: &RecorderNodeConfig, run_id: &str, run_dir: &Path) -> Result<Self> {
         let (journal, held) = Journal::<StepRecord>::open_if(
-            swarm.durable,
+            node.bus.durable,
             &run_dir.join("recorder").join("records.pb"),
         )?;
-        let mut sink = RecordSink::new(swarm, run_id, run_dir)?;
+        let mut sink = RecordSink::new(
+            run_id,
+            run_dir,
+            node.bus.zones,
+            node.kpis.clone(),
+            node.reward.clone(),
+        )?;
         for record in &held {
             sink.add(record)?;
         }
@@ -232,16 +234,16 @@ fn ack_interval(backlog_steps: u32) -> u64 {
     (u64::from(backlog_steps) / 4).clamp(1, ACK_EVERY)
 }
 
-pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
-    let (run_id, mut bus, tx, events) = super::join(swarm, link)?;
-    let mut store = RecordStore::open(swarm, &run_id, run_dir)?;
+pub(crate) fn run(node: &RecorderNodeConfig, run_dir: &Path, link: &super::Link) -> Result<()> {
+    let (run_id, mut bus, tx, events) = super::join(&node.bus, link)?;
+    let mut store = RecordStore::open(node, &run_id, run_dir)?;
     if store.next > 0 {
         tracing::warn!(
             records = store.next,
             "restarted: carrying on from the records already written"
         );
     }
-    let mut shadows = ShadowSink::open(swarm, &run_id, run_dir)?;
+    let mut shadows = ShadowSink::open(node, &run_id, run_dir)?;
     bus.subscribe(&bus.keys.key(&Topic::Record), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx.clone())?;
     if shadows.is_some() {
@@ -261,11 +263,11 @@ pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Resu
     let mut presence = Presence::default();
     let mut undecodable = 0u64;
     let mut acked = store.next;
-    let ack_every = ack_interval(swarm.recorder.backlog_steps);
+    let ack_every = ack_interval(node.backlog_steps);
     let mut stop: Option<(Instant, u64)> = None; // (when STOP came, steps it announced)
     let mut last_heard = Instant::now();
-    let patience = swarm.timeouts.startup();
-    let plant = swarm.stepper().name();
+    let patience = node.bus.startup;
+    let plant = node.stepper.name();
     loop {
         if let Some((since, total)) = stop {
             // Every record is in, or nobody is left to send the rest; and every shadow's

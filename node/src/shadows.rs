@@ -17,10 +17,9 @@ use vavswarm_proto::Topic;
 use vavswarm_proto::v1::episode_control::Kind;
 
 use crate::controller::{Gathered, StepGatherer};
-use crate::core::controller::quantiles_us;
+use vavswarm_run::Quantiles;
 use vavswarm_run::write_json;
-use vavswarm_swarm::Role;
-use vavswarm_swarm::SwarmFile;
+use vavswarm_swarm::{Role, ShadowController, ShadowsNodeConfig};
 
 /// One shadow: its name, kind, controller and decide times (µs).
 struct Shadow {
@@ -31,9 +30,8 @@ struct Shadow {
 }
 
 /// The swarm file's shadows, frozen, each from its checkpoint if it names one.
-fn shadows_of(swarm: &SwarmFile) -> Result<Vec<Shadow>> {
-    swarm
-        .shadow
+fn shadows_of(shadows: &[ShadowController]) -> Result<Vec<Shadow>> {
+    shadows
         .iter()
         .map(|entry| {
             let shadow = &entry.controller;
@@ -61,7 +59,7 @@ fn finish(run_dir: &Path, shadows: &mut [Shadow]) -> Result<()> {
             let entry = serde_json::json!({
                 "kind": s.kind,
                 "name": s.controller.name(),
-                "decide_us": quantiles_us(&mut s.decide_us),
+                "decide_us": Quantiles::of(&mut s.decide_us),
                 "controller": s.controller.report(),
             });
             (s.name.clone(), entry)
@@ -70,16 +68,16 @@ fn finish(run_dir: &Path, shadows: &mut [Shadow]) -> Result<()> {
     write_json(&run_dir.join("shadows.json"), &report)
 }
 
-pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
-    let mut shadows = shadows_of(swarm)?;
-    let (run_id, mut bus, tx, events) = super::join(swarm, link)?;
-    let mut gatherer = StepGatherer::new(swarm, &run_id, false);
+pub(crate) fn run(node: &ShadowsNodeConfig, run_dir: &Path, link: &super::Link) -> Result<()> {
+    let mut shadows = shadows_of(&node.shadows)?;
+    let (run_id, mut bus, tx, events) = super::join(&node.bus, link)?;
+    let mut gatherer = StepGatherer::new(&node.gathering, &run_id, false);
     bus.subscribe(&bus.keys.key(&Topic::Site), tx.clone())?;
     bus.subscribe(&bus.keys.all_zones("state"), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx.clone())?;
     bus.watch_alive(tx)?;
     bus.declare_publishers(shadows.iter().flat_map(|shadow| {
-        (0..swarm.zones.count).map(|zone| Topic::ZoneShadow(zone, shadow.name.clone()))
+        (0..node.bus.zones).map(|zone| Topic::ZoneShadow(zone, shadow.name.clone()))
     }))?;
     bus.declare_alive(&Role::Shadows.name())?;
     tracing::info!(

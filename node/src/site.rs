@@ -31,7 +31,7 @@ use vavswarm_proto::v1::{OutdoorSource, ZoneReading as WireReading};
 use crate::bus::Incoming;
 use crate::plant::PlantNode;
 use vavswarm_swarm::Role;
-use vavswarm_swarm::{ClockSource, SwarmFile, Weekday};
+use vavswarm_swarm::{ClockSource, SiteNodeConfig, SiteSection, Weekday};
 
 /// How often the site device is polled while a step waits to begin.
 const SITE_POLL: Duration = Duration::from_millis(20);
@@ -45,12 +45,12 @@ pub(crate) struct Calendar {
 }
 
 impl Calendar {
-    /// The swarm file's calendar.
-    pub(crate) fn of(swarm: &SwarmFile) -> Result<Calendar> {
+    /// The site's calendar, at `steps_per_hour`.
+    pub(crate) fn of(site: &SiteSection, steps_per_hour: u32) -> Result<Calendar> {
         Ok(Calendar {
-            work_days: swarm.site.work_days.iter().map(|d| d.wire()).collect(),
-            holidays: swarm.site.holiday_dates()?,
-            step_hours: 1.0 / f64::from(swarm.scenario.steps_per_hour),
+            work_days: site.work_days.iter().map(|d| d.wire()).collect(),
+            holidays: site.holiday_dates()?,
+            step_hours: 1.0 / f64::from(steps_per_hour),
         })
     }
 
@@ -384,11 +384,11 @@ impl SiteDriver {
 }
 
 /// The clock the swarm file asks for; with the wall clock, the episode starts now.
-fn clock_of(swarm: &SwarmFile) -> Result<Clock> {
-    let step_h = 1.0 / f64::from(swarm.scenario.steps_per_hour);
-    Ok(match swarm.site.clock {
+fn clock_of(config: &SiteNodeConfig) -> Result<Clock> {
+    let step_h = 1.0 / f64::from(config.plant.scenario.steps_per_hour);
+    Ok(match config.site.clock {
         ClockSource::Wall => {
-            let tz = match &swarm.site.time_zone {
+            let tz = match &config.site.time_zone {
                 Some(name) => {
                     TimeZone::get(name).with_context(|| format!("site.time_zone: {name:?}"))?
                 }
@@ -397,12 +397,12 @@ fn clock_of(swarm: &SwarmFile) -> Result<Clock> {
             Clock::Wall {
                 started: Instant::now(),
                 origin: jiff::Timestamp::now().to_zoned(tz),
-                period: Duration::from_secs_f64(step_h * 3600.0 / swarm.site.speed),
+                period: Duration::from_secs_f64(step_h * 3600.0 / config.site.speed),
                 step: jiff::SignedDuration::from_secs_f64(step_h * 3600.0),
             }
         }
         ClockSource::Device => {
-            let period = swarm.scenario.run_period;
+            let period = config.plant.scenario.run_period;
             Clock::Device {
                 begin_h: f64::from(period.begin.day_of_year() - 1) * 24.0,
                 end_h: f64::from(period.end.day_of_year()) * 24.0,
@@ -413,11 +413,13 @@ fn clock_of(swarm: &SwarmFile) -> Result<Clock> {
 }
 
 /// The steps the episode will have, where known (0: until stopped).
-fn planned_steps(swarm: &SwarmFile) -> u64 {
+fn planned_steps(config: &SiteNodeConfig) -> u64 {
     let run_period = || {
-        u64::from(swarm.scenario.run_period.days()) * 24 * u64::from(swarm.scenario.steps_per_hour)
+        u64::from(config.plant.scenario.run_period.days())
+            * 24
+            * u64::from(config.plant.scenario.steps_per_hour)
     };
-    match (swarm.site.clock, swarm.site.steps) {
+    match (config.site.clock, config.site.steps) {
         (ClockSource::Device, Some(n)) => n.min(run_period()),
         (ClockSource::Device, None) => run_period(),
         (ClockSource::Wall, n) => n.unwrap_or(0),
@@ -425,49 +427,50 @@ fn planned_steps(swarm: &SwarmFile) -> u64 {
 }
 
 /// Runs the site node until the episode ends; writes `plant.json` and `site.json`.
-pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Result<()> {
-    let (run_id, mut bus, tx, events) = super::join(swarm, link)?;
+pub(crate) fn run(config: &SiteNodeConfig, run_dir: &Path, link: &super::Link) -> Result<()> {
+    let plant = &config.plant;
+    let (run_id, mut bus, tx, events) = super::join(&plant.bus, link)?;
     bus.subscribe(&bus.keys.all_zones("actuation"), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::Episode), tx.clone())?;
     bus.subscribe(&bus.keys.key(&Topic::RecordAck), tx.clone())?;
     bus.watch_alive(tx)?;
     let (readings_tx, readings_rx) = std::sync::mpsc::channel();
     bus.subscribe(&bus.keys.all_zones("reading"), readings_tx)?;
-    bus.declare_publishers(super::plant::publishes(swarm.zones.count))?;
+    bus.declare_publishers(super::plant::publishes(plant.bus.zones))?;
     bus.declare_alive(&Role::Site.name())?;
 
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
         .context("cannot start the site's I/O runtime")?;
-    let gateway = match &swarm.site.device {
+    let gateway = match &config.site.device {
         Some(device) => Some(Gateway::new(
             device.config().device(),
             device.point_map(DeviceKind::Site).context("site.device")?,
             GatewayConfig {
                 poll_interval_ms: SITE_POLL.as_millis() as u64,
-                ..swarm.zones.gateway
+                ..config.gateway
             },
         )),
         None => None,
     };
-    let weather = WeatherHours::load(&swarm.scenario.location, &run_dir.join("weather"))?;
-    let zones = swarm.zones.count as usize;
-    let presence = super::wait_for_swarm(&events, swarm)?;
+    let weather = WeatherHours::load(&plant.scenario.location, &run_dir.join("weather"))?;
+    let zones = plant.bus.zones as usize;
+    let presence = super::wait_for_swarm(&events, plant)?;
     let mut driver = SiteDriver {
         gateway,
         rt,
-        clock: clock_of(swarm)?,
-        calendar: Calendar::of(swarm)?,
+        clock: clock_of(config)?,
+        calendar: Calendar::of(&config.site, plant.scenario.steps_per_hour)?,
         weather,
         report: SiteReport {
-            clock: format!("{:?}", swarm.site.clock).to_lowercase(),
+            clock: format!("{:?}", config.site.clock).to_lowercase(),
             ..SiteReport::default()
         },
         meter_at_step: None,
         meter_first: None,
     };
-    let planned = planned_steps(swarm);
+    let planned = planned_steps(config);
     let start = super::plant::episode_message(
         &run_id,
         vavswarm_proto::v1::episode_control::Kind::Start,
@@ -480,7 +483,7 @@ pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Resu
 
     let (journal, _) = crate::journal::Journal::open_if(false, &run_dir.join("site"))?;
     let mut node = PlantNode::new(
-        swarm,
+        plant,
         (bus, events, run_id.clone()),
         presence,
         journal,
@@ -498,7 +501,7 @@ pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Resu
         latest: vec![None; zones],
         rx: readings_rx,
     };
-    let poll = swarm.zones.gateway.poll_interval();
+    let poll = config.gateway.poll_interval();
     let started = Instant::now();
     let mut k = 0u64;
     let mut first = true;
@@ -586,5 +589,5 @@ pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, link: &super::Link) -> Resu
         resumed_at_step: None,
         seconds: started.elapsed().as_secs_f64(),
     };
-    super::plant::conclude(&mut node, swarm, run_dir, &stop, ended)
+    super::plant::conclude(&mut node, plant, run_dir, &stop, ended)
 }

@@ -16,12 +16,10 @@ use vavswarm_proto::v1::zone_journal_entry::Entry;
 use vavswarm_proto::v1::{ZoneCommand, ZoneJournalEntry, ZoneSensors, ZoneState};
 
 use crate::bus::{Bus, Incoming};
-use crate::core::zone::agent_of;
 use crate::field::FieldZone;
 use crate::journal::Journal;
 use crate::{Presence, PresenceChange, Role};
-use vavswarm_swarm::controllers::ControllerSpec;
-use vavswarm_swarm::{SwarmFile, Waits};
+use vavswarm_swarm::{Waits, ZoneNodeConfig};
 
 /// How long the agent stays up without hearing anything before it decides the run is over.
 const IDLE_EXIT: Duration = Duration::from_secs(600);
@@ -137,13 +135,14 @@ pub(crate) fn subscriptions(keys: &vavswarm_proto::Keys, zone: u32) -> [String; 
     ]
 }
 
-pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, zone: u32, link: &super::Link) -> Result<()> {
-    let (run_id, mut bus, tx, events) = super::join(swarm, link)?;
+pub(crate) fn run(node: &ZoneNodeConfig, run_dir: &Path, link: &super::Link) -> Result<()> {
+    let zone = node.zone;
+    let (run_id, mut bus, tx, events) = super::join(&node.bus, link)?;
     for key in subscriptions(&bus.keys, zone) {
         bus.subscribe(&key, tx.clone())?;
     }
     bus.watch_alive(tx)?;
-    let reads = swarm.has_site().then_some(Topic::ZoneReading(zone));
+    let reads = node.field.is_some().then_some(Topic::ZoneReading(zone));
     bus.declare_publishers(
         [Topic::ZoneActuation(zone), Topic::ZoneState(zone)]
             .into_iter()
@@ -152,11 +151,11 @@ pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, zone: u32, link: &super::Li
     bus.declare_alive(&Role::Zone(zone).name())?;
 
     let (journal, given) = Journal::<ZoneJournalEntry>::open_if(
-        swarm.durable,
+        node.bus.durable,
         &run_dir.join(Role::Zone(zone).name()).join("journal.pb"),
     )?;
     let mut agent = JournaledAgent {
-        agent: agent_of(swarm, &run_id, zone),
+        agent: ZoneAgent::new(node.agent.clone()),
         journal,
     };
     // A zone restarted mid-episode is the agent that stopped; one that missed the episode's
@@ -170,20 +169,18 @@ pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, zone: u32, link: &super::Li
         );
     }
     // A gateway zone: its field device, polled on a timer of its own.
-    let mut field = if swarm.has_site() {
-        Some(FieldZone::of(swarm, &run_id, zone)?)
-    } else {
-        None
+    let mut field = match &node.field {
+        Some(device) => Some(FieldZone::of(device, &run_id, zone)?),
+        None => None,
     };
     let node_dir = run_dir.join(Role::Zone(zone).name());
-    let controller_expected = swarm.controller.spec != ControllerSpec::None;
+    let controller_expected = node.controller_expected;
     let controller = Role::Controller.name();
     let mut presence = Presence::default();
     // How long to wait for the step's command: not at all without a controller, or once it
     // was seen leave for good (one not heard of yet, by a zone just started, is waited for).
     let waits_for_command = |presence: &Presence| {
-        (controller_expected && presence.awaited(&controller))
-            .then(|| swarm.timeouts.command_wait())
+        (controller_expected && presence.awaited(&controller)).then(|| node.timeouts.command_wait())
     };
     // `last_state`: the state of the current step, to send again to a controller that starts
     // again.
@@ -209,7 +206,7 @@ pub(crate) fn run(swarm: &SwarmFile, run_dir: &Path, zone: u32, link: &super::Li
             Err(RecvTimeoutError::Timeout) if poll_in < wait => continue,
             Err(RecvTimeoutError::Timeout) if deadline.is_some() => {
                 // No command in time: hold the last one, or fall back to the schedule.
-                if swarm.timeouts.waits == Waits::Presence {
+                if node.timeouts.waits == Waits::Presence {
                     tracing::warn!(
                         step = agent.current_step(),
                         "the controller is alive but sent no command within timeouts.stall_s"

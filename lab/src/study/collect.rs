@@ -1061,7 +1061,7 @@ mod tests {
         std::fs::write(
             tmp.path().join("summary.json"),
             // A January week's summary, with the two figures read here set to 0.25 and 0.5.
-            include_str!("testdata/summary.json"),
+            include_str!("../../../run/src/testdata/summary.json"),
         )
         .unwrap();
         let x = RunExtras::read(tmp.path());

@@ -348,6 +348,28 @@ mod tests {
         write_json(&dir.join(FINISHED_FILE), &done).unwrap();
     }
 
+    /// The plant's report of a run that went to the end, or stopped early.
+    fn plant_json(dir: &Path, stopped_early: bool) {
+        vavswarm_run::PlantReport {
+            steps: 576,
+            records: 576,
+            zones: Vec::new(),
+            hvac_energy_j: 1.0,
+            records_energy_j: 1.0,
+            missed_zone_steps: 0,
+            fallback_zone_steps: 0,
+            stopped_early,
+            resumed_at_step: None,
+            lost_records: Vec::new(),
+            recorder_holds: 576,
+            barrier_wait_p50_us: 0.0,
+            barrier_wait_p99_us: 0.0,
+            seconds: 1.0,
+        }
+        .write(dir)
+        .unwrap();
+    }
+
     /// An epoch as `train` leaves it.
     fn epoch(study: &Study, out: &Path, task: &Task, k: u32) {
         let dir = study
@@ -356,7 +378,7 @@ mod tests {
             .join(format!("epoch-{k}"));
         std::fs::create_dir_all(dir.join("checkpoint")).unwrap();
         std::fs::write(dir.join("summary.json"), "{}").unwrap();
-        std::fs::write(dir.join("plant.json"), r#"{"stopped_early": false}"#).unwrap();
+        plant_json(&dir, false);
     }
 
     #[test]
@@ -393,13 +415,16 @@ mod tests {
         let half = s.task_dir(&out, &s.tasks[2]).join("train").join("epoch-2");
         std::fs::create_dir_all(&half).unwrap();
         std::fs::write(half.join("summary.json"), "{}").unwrap();
-        std::fs::write(half.join("plant.json"), r#"{"stopped_early": false}"#).unwrap();
+        plant_json(&half, false);
         assert_eq!(s.tasks[2].units_done(&s, &s.task_dir(&out, &s.tasks[2])), 1);
         // Nor is one stopped part-way, with its summary and checkpoint.
         std::fs::create_dir_all(half.join("checkpoint")).unwrap();
-        std::fs::write(half.join("plant.json"), r#"{"stopped_early": true}"#).unwrap();
+        plant_json(&half, true);
         assert_eq!(s.tasks[2].units_done(&s, &s.task_dir(&out, &s.tasks[2])), 1);
+        // Nor one whose plant report is cut short (a crash while it was written).
         std::fs::write(half.join("plant.json"), r#"{"stopped_early": false}"#).unwrap();
+        assert_eq!(s.tasks[2].units_done(&s, &s.task_dir(&out, &s.tasks[2])), 1);
+        plant_json(&half, false);
         assert_eq!(s.tasks[2].units_done(&s, &s.task_dir(&out, &s.tasks[2])), 2);
         std::fs::remove_dir_all(&half).unwrap();
 

@@ -5,49 +5,12 @@
 //! EnergyPlus has simulated it.
 
 use vavswarm_plant::energyplus::{
-    Observation, RunSummary, SimTime as PlantTime, StepEnergy, ZoneInfo, ZoneSetpoints,
+    Observation, RunSummary, SimTime as PlantTime, StepEnergy, ZoneSetpoints,
 };
 use vavswarm_proto::v1::{
     Header, Mode, OutdoorSource, SimTime, SiteObservation, StepRecord, ZoneActuation, ZoneSensors,
     ZoneStep,
 };
-
-/// What the plant reports when the episode is over (`plant.json`), bus or no bus.
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct PlantReport {
-    /// Steps the run reached: the records made, and one more when it was stopped early (the
-    /// step the stop arrived at is not simulated).
-    pub steps: u64,
-    /// Step records made (and published), one for each step simulated.
-    pub records: u64,
-    pub zones: Vec<ZoneInfo>,
-    /// EnergyPlus's own total of the HVAC electricity (a site's: its meter's), J; null when
-    /// unknown (a site without a meter).
-    #[serde(deserialize_with = "vavswarm_plant::energyplus::nan_if_null")]
-    pub hvac_energy_j: f64,
-    /// The sum of the records' HVAC electricity, in step order, J: what the recorder's total
-    /// must equal to the bit when it holds every record (null when unknown).
-    #[serde(deserialize_with = "vavswarm_plant::energyplus::nan_if_null")]
-    pub records_energy_j: f64,
-    /// Zone-steps whose actuation did not come (previous set points held).
-    pub missed_zone_steps: u64,
-    /// Zone-steps whose actuation followed the zone's fall-back schedule.
-    pub fallback_zone_steps: u64,
-    pub stopped_early: bool,
-    /// The step this plant carried on from after re-running its journal (it was restarted).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub resumed_at_step: Option<u64>,
-    /// Steps whose records were lost (the recorder away longer than its backlog), as ranges.
-    #[serde(default)]
-    pub lost_records: Vec<(u64, u64)>,
-    /// The first step the recorder said it did not hold, at the end.
-    #[serde(default)]
-    pub recorder_holds: u64,
-    /// Median and 99th percentile of the barrier wait, µs (lock-step only).
-    pub barrier_wait_p50_us: f64,
-    pub barrier_wait_p99_us: f64,
-    pub seconds: f64,
-}
 
 /// The episode a launch runs (one per launch).
 pub const EPISODE: u32 = 1;

@@ -4,35 +4,9 @@
 use std::path::Path;
 
 use anyhow::Result;
-use vavswarm_agents::{KpiConfig, Kpis, RecordReward};
-use vavswarm_plant::model::FloorPlan;
+use vavswarm_agents::{KpiConfig, Kpis, RecordReward, RewardConfig};
 use vavswarm_proto::v1::StepRecord;
 use vavswarm_run::steps::StepsCsv;
-use vavswarm_swarm::SwarmFile;
-
-/// The KPI settings of the swarm's building.
-pub(crate) fn kpi_config(swarm: &SwarmFile) -> KpiConfig {
-    let plan = FloorPlan::builtin(&swarm.scenario.plan)
-        .or_else(|_| FloorPlan::load(&swarm.scenario.plan))
-        .ok();
-    let (floor_area_m2, zone_names) = match &plan {
-        Some(plan) => (
-            plan.total_area(),
-            plan.zones.iter().map(|z| z.name.clone()).collect(),
-        ),
-        None => (
-            f64::NAN,
-            (0..swarm.zones.count)
-                .map(|i| format!("zone {i}"))
-                .collect(),
-        ),
-    };
-    KpiConfig {
-        floor_area_m2,
-        zone_names,
-        ..KpiConfig::default()
-    }
-}
 
 /// What the recorder does with each record, bus or no bus: the KPIs, the reward column and
 /// `steps.csv`; at the end, `summary.json`.
@@ -48,17 +22,23 @@ pub(crate) struct RecordSink {
 }
 
 impl RecordSink {
-    /// A sink writing `steps.csv` into `run_dir`.
-    pub(crate) fn new(swarm: &SwarmFile, run_id: &str, run_dir: &Path) -> Result<Self> {
-        let csv = StepsCsv::create(&run_dir.join("steps.csv"), swarm.zones.count)?;
+    /// A sink of run `run_id`'s records of `zones` zones, writing `steps.csv` into `run_dir`.
+    pub(crate) fn new(
+        run_id: &str,
+        run_dir: &Path,
+        zones: u32,
+        kpis: KpiConfig,
+        reward: RewardConfig,
+    ) -> Result<Self> {
+        let csv = StepsCsv::create(&run_dir.join("steps.csv"), zones)?;
         Ok(RecordSink {
             run_id: run_id.to_string(),
             csv,
-            step_reward: RecordReward::new(swarm.controller.spec.reward()),
+            step_reward: RecordReward::new(reward),
             reward_sum: 0.0,
             reward_steps: 0,
-            kpis: Kpis::new(run_id, kpi_config(swarm)),
-            dropped: vec![0; swarm.zones.count as usize],
+            kpis: Kpis::new(run_id, kpis),
+            dropped: vec![0; zones as usize],
         })
     }
 
