@@ -713,6 +713,21 @@ fn holes(run_dir: &Path) -> Vec<String> {
         ];
     };
     let mut holes = Vec::new();
+    // A run stopped early is never complete, whoever stopped it.
+    if plant.stopped_early {
+        let of = match plant.planned_steps {
+            0 => String::new(),
+            planned => format!(
+                " of {planned} ({} not simulated)",
+                planned.saturating_sub(plant.records)
+            ),
+        };
+        holes.push(format!(
+            "the episode was stopped early, after {} steps{of}, by a stop request: {}",
+            plant.records,
+            plant.stop_request.as_deref().unwrap_or("no reason given")
+        ));
+    }
     let held = summary.records.steps;
     if held != plant.records {
         holes.push(format!(
@@ -916,6 +931,20 @@ fn report(
             "restarts                            {}",
             serde_json::Value::Object(restarts)
         );
+    }
+    if let Some(plant) = &plant {
+        if plant.refused_actuations > 0 {
+            println!(
+                "actuations refused by the plant     {} (not finite, crossed or outside the safe band: those zone-steps held their set points)",
+                plant.refused_actuations
+            );
+        }
+        if plant.foreign_stops > 0 {
+            println!(
+                "STOPs from elsewhere, ignored       {}",
+                plant.foreign_stops
+            );
+        }
     }
     if completed {
         println!("episode completed: every step recorded");

@@ -83,6 +83,7 @@ pub(crate) enum Gathered {
 /// in presence runs, once every zone still missing is gone for good), with the missing zones'
 /// last known states. The controller node and the shadows node both decide on what it gives.
 pub(crate) struct StepGatherer {
+    run_id: String,
     collector: StepCollector,
     presence: Presence,
     zone_names: Vec<String>,
@@ -108,6 +109,7 @@ impl StepGatherer {
             Waits::Presence => timeouts.command_wait(),
         };
         StepGatherer {
+            run_id: run_id.to_string(),
             collector: StepCollector::new(run_id),
             presence: Presence::default(),
             zone_names: (0..gathering.zones).map(|i| Role::Zone(i).name()).collect(),
@@ -177,7 +179,16 @@ impl StepGatherer {
                         self.collector.add_state(state)
                     }
                 }
-                Some(Incoming::Episode(e)) => return Ok(Gathered::Episode(e)),
+                // The episode's START and STOP, of this run only.
+                Some(Incoming::Episode(e))
+                    if e.header.as_ref().is_some_and(|h| h.run_id == self.run_id) =>
+                {
+                    return Ok(Gathered::Episode(e));
+                }
+                Some(Incoming::Episode(_)) => {
+                    tracing::warn!("an episode message of another run was ignored");
+                    None
+                }
                 Some(other) => {
                     self.presence.update(&other);
                     None

@@ -24,7 +24,7 @@ use vavswarm_proto::Topic;
 use vavswarm_proto::v1::*;
 
 use crate::bus::{Bus, Incoming};
-use crate::core::plant::{EPISODE, PlantLedger, site_message, step_messages};
+use crate::core::plant::{EPISODE, PlantLedger, refusal, site_message, step_messages};
 use crate::journal::Journal;
 use crate::{Presence, PresenceChange, Role};
 use vavswarm_run::PlantReport;
@@ -151,7 +151,14 @@ pub(crate) struct PlantNode {
     /// Steps the journal holds from a plant that stopped: re-run before going on.
     replay: Vec<PlantJournalStep>,
     waits_us: Vec<f64>,
-    stop_requested: bool,
+    /// Why the episode is to end early, when a stop request came (its `reason`).
+    stop_request: Option<String>,
+    /// STOPs put on the bus by someone else (the plant's own STOP ends the episode).
+    foreign_stops: u64,
+    /// Whether this plant has announced the episode's end (its STOP is on the bus).
+    stop_announced: bool,
+    /// Actuations refused before they were journaled ([`refusal`]).
+    refused_actuations: u64,
     error: Option<anyhow::Error>,
     /// Zones that sit the current step out (a gateway zone whose device is offline): no
     /// sensors are published for them and their actuation is not waited for.
@@ -187,7 +194,10 @@ impl PlantNode {
             journal,
             replay,
             waits_us: Vec::new(),
-            stop_requested: false,
+            stop_request: None,
+            foreign_stops: 0,
+            stop_announced: false,
+            refused_actuations: 0,
             error: None,
             sitting_out: Vec::new(),
             outdoor_source: OutdoorSource::Simulator,
@@ -197,7 +207,7 @@ impl PlantNode {
     /// Whether a stop was asked for (Ctrl-C), after taking what has arrived.
     pub(crate) fn stop_requested(&mut self) -> bool {
         self.drain();
-        self.stop_requested
+        self.stop_request.is_some()
     }
 
     /// Closes the current step's record with `energy` (the last step of a site's episode).
@@ -256,11 +266,29 @@ impl PlantNode {
     /// Handles an event that is not a zone's actuation.
     fn handle(&mut self, event: &Incoming) {
         match event {
+            // A request to end the episode (the launcher's, on Ctrl-C): only of this run. A
+            // STOP is the plant's own word, never a request: one from elsewhere is ignored.
+            Incoming::Episode(e) if e.kind() == episode_control::Kind::Reset => {
+                if e.header.as_ref().is_some_and(|h| h.run_id == self.run_id) {
+                    if self.stop_request.is_none() {
+                        tracing::warn!(reason = e.reason, "asked to end the episode");
+                    }
+                    self.stop_request.get_or_insert_with(|| e.reason.clone());
+                } else {
+                    tracing::warn!("a request to end another run's episode was ignored");
+                }
+            }
+            // Its own STOP comes back to it once it has announced the end.
             Incoming::Episode(e)
-                if e.kind() == episode_control::Kind::Stop
-                    || e.kind() == episode_control::Kind::Reset =>
+                if e.kind() == episode_control::Kind::Stop && !self.stop_announced =>
             {
-                self.stop_requested = true;
+                self.foreign_stops += 1;
+                if self.foreign_stops == 1 {
+                    tracing::warn!(
+                        reason = e.reason,
+                        "a STOP that is not this plant's was put on the bus; ignored"
+                    );
+                }
             }
             Incoming::RecordAck(ack)
                 if ack.header.as_ref().is_some_and(|h| h.run_id == self.run_id) =>
@@ -359,7 +387,23 @@ impl PlantNode {
                     });
                     let zone = zone as usize;
                     if ours && zone < self.zones && a.zone as usize == zone {
-                        got[zone] = Some(a);
+                        if let Some(why) = refusal(&a) {
+                            // Refused before it is journaled: the zone is handled as one
+                            // whose actuation did not come, and its real one still can.
+                            self.refused_actuations += 1;
+                            if self.refused_actuations <= 10 {
+                                tracing::warn!(
+                                    step,
+                                    zone,
+                                    why,
+                                    "an actuation was refused (counted in plant.json)"
+                                );
+                            }
+                        } else if got[zone].is_none() || !self.barrier {
+                            // Lock-step: the step's first valid actuation stands (a zone's
+                            // own repeats are the same); free-running: the latest.
+                            got[zone] = Some(a);
+                        }
                     }
                 }
                 other => {
@@ -453,7 +497,7 @@ impl StepHandler for PlantNode {
             let again = self.backlog.after_replay();
             self.send_again(again);
         }
-        if self.stop_requested {
+        if self.stop_request.is_some() {
             return Decision::Stop;
         }
         let (mut site, sensors) = step_messages(&self.run_id, obs);
@@ -517,8 +561,7 @@ pub(crate) fn run(config: &PlantNodeConfig, run_dir: &Path, link: &super::Link) 
     let prepared = scenario.prepare(&engine)?;
     let presence = super::wait_for_swarm(&events, config)?;
 
-    let total_steps =
-        u64::from(scenario.run_period.days()) * 24 * u64::from(scenario.steps_per_hour);
+    let total_steps = config.planned_steps;
     // `total_steps`: the episode's length at START, the records published at STOP (fewer
     // when the run was stopped early).
     let episode = |kind, reason: &str, step, total_steps| {
@@ -571,6 +614,7 @@ pub(crate) fn run(config: &PlantNodeConfig, run_dir: &Path, link: &super::Link) 
         stopped_early: summary.stopped_early,
         resumed_at_step: resuming.then_some(node.replay.len() as u64),
         seconds: started.elapsed().as_secs_f64(),
+        planned_steps: total_steps,
     };
     conclude(&mut node, config, run_dir, &stop, ended)
 }
@@ -606,6 +650,8 @@ pub(crate) struct Ended {
     pub stopped_early: bool,
     pub resumed_at_step: Option<u64>,
     pub seconds: f64,
+    /// The steps the episode was to have (0: until stopped).
+    pub planned_steps: u64,
 }
 
 /// Announces the episode's end (`stop`), waits for the recorder to hold every record, and
@@ -630,6 +676,10 @@ pub(crate) fn conclude(
         fallback_zone_steps: node.ledger.fallback(),
         stopped_early: ended.stopped_early,
         resumed_at_step: ended.resumed_at_step,
+        planned_steps: ended.planned_steps,
+        stop_request: node.stop_request.clone(),
+        refused_actuations: node.refused_actuations,
+        foreign_stops: node.foreign_stops,
         lost_records: node.backlog.lost.clone(),
         recorder_holds: node.backlog.acked,
         barrier_wait_p50_us: vavswarm_run::percentile(&waits, 0.5).unwrap_or(0.0),
@@ -647,6 +697,7 @@ pub(crate) fn conclude(
 /// its summary, sending it what it lacks (a recorder restarted at the end gets the records
 /// and the STOP again); at most the start-up timeout after it was last heard from.
 fn finish(node: &mut PlantNode, patience: Duration, stop: &EpisodeControl) -> Result<()> {
+    node.stop_announced = true;
     node.bus.put(&Topic::Episode, stop)?;
     let mut last_heard = Instant::now();
     let recorder = Role::Recorder.name();

@@ -328,9 +328,26 @@ pub(crate) fn run(node: &RecorderNodeConfig, run_dir: &Path, link: &super::Link)
                     shadows.shadow(&name, &command)?;
                 }
             }
-            // The plant's word that the episode is over, with the number of records it sent.
+            // The plant's word that the episode is over, with the number of records it sent:
+            // of this run, and never more steps than the episode has.
             Incoming::Episode(e) if e.kind() == Kind::Stop => {
-                stop = Some((Instant::now(), e.total_steps));
+                if e.header.as_ref().is_none_or(|h| h.run_id != run_id) {
+                    tracing::warn!("a STOP of another run was ignored");
+                    continue;
+                }
+                let total = match node.planned_steps {
+                    0 => e.total_steps,
+                    planned if e.total_steps > planned => {
+                        tracing::warn!(
+                            announced = e.total_steps,
+                            planned,
+                            "a STOP announced more steps than the episode has: bounded"
+                        );
+                        planned
+                    }
+                    _ => e.total_steps,
+                };
+                stop = Some((Instant::now(), total));
                 bus.put(&Topic::RecordAck, &store.ack(false, false))?;
                 acked = store.next;
             }

@@ -412,20 +412,6 @@ fn clock_of(config: &SiteNodeConfig) -> Result<Clock> {
     })
 }
 
-/// The steps the episode will have, where known (0: until stopped).
-fn planned_steps(config: &SiteNodeConfig) -> u64 {
-    let run_period = || {
-        u64::from(config.plant.scenario.run_period.days())
-            * 24
-            * u64::from(config.plant.scenario.steps_per_hour)
-    };
-    match (config.site.clock, config.site.steps) {
-        (ClockSource::Device, Some(n)) => n.min(run_period()),
-        (ClockSource::Device, None) => run_period(),
-        (ClockSource::Wall, n) => n.unwrap_or(0),
-    }
-}
-
 /// Runs the site node until the episode ends; writes `plant.json` and `site.json`.
 pub(crate) fn run(config: &SiteNodeConfig, run_dir: &Path, link: &super::Link) -> Result<()> {
     let plant = &config.plant;
@@ -470,7 +456,7 @@ pub(crate) fn run(config: &SiteNodeConfig, run_dir: &Path, link: &super::Link) -
         meter_at_step: None,
         meter_first: None,
     };
-    let planned = planned_steps(config);
+    let planned = plant.planned_steps;
     let start = super::plant::episode_message(
         &run_id,
         vavswarm_proto::v1::episode_control::Kind::Start,
@@ -588,6 +574,7 @@ pub(crate) fn run(config: &SiteNodeConfig, run_dir: &Path, link: &super::Link) -
         stopped_early,
         resumed_at_step: None,
         seconds: started.elapsed().as_secs_f64(),
+        planned_steps: planned,
     };
     super::plant::conclude(&mut node, plant, run_dir, &stop, ended)
 }

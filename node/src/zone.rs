@@ -272,6 +272,9 @@ pub(crate) fn run(node: &ZoneNodeConfig, run_dir: &Path, link: &super::Link) -> 
                 tracing::debug!(key, "undecodable message dropped");
                 agent.count_undecodable();
             }
+            Incoming::Episode(e) if e.header.as_ref().is_none_or(|h| h.run_id != run_id) => {
+                tracing::warn!("an episode message of another run was ignored");
+            }
             Incoming::Episode(e) => match e.kind() {
                 Kind::Start => {
                     agent.start_episode(e.header.map(|h| h.episode).unwrap_or(0))?;

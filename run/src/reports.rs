@@ -36,6 +36,20 @@ pub struct PlantReport {
     /// The step this plant carried on from after re-running its journal (it was restarted).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub resumed_at_step: Option<u64>,
+    /// The steps the episode was to have (0: until stopped, a site on the wall clock).
+    #[serde(default)]
+    pub planned_steps: u64,
+    /// Why the episode ended early, when a stop request ended it (its reason: the launcher's
+    /// "interrupted" on Ctrl-C, or a node out of restarts).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop_request: Option<String>,
+    /// Zone actuations refused before they were journaled or applied (not finite, crossed, or
+    /// outside the safe band): each zone-step so refused is also a missed one.
+    #[serde(default)]
+    pub refused_actuations: u64,
+    /// STOPs put on the bus by someone other than this plant, ignored.
+    #[serde(default)]
+    pub foreign_stops: u64,
     /// Steps whose records were lost (the recorder away longer than its backlog), as ranges.
     #[serde(default)]
     pub lost_records: Vec<(u64, u64)>,

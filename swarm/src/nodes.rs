@@ -12,7 +12,9 @@ use vavswarm_plant::model::FloorPlan;
 use vavswarm_plant::scenario::Scenario;
 
 use crate::controllers::ControllerSpec;
-use crate::file::{ControllerSection, Device, ShadowController, SiteSection, SwarmFile, Timeouts};
+use crate::file::{
+    ClockSource, ControllerSection, Device, ShadowController, SiteSection, SwarmFile, Timeouts,
+};
 use crate::topology::Role;
 
 /// What every node needs to join its run's bus and keep its journal.
@@ -84,6 +86,8 @@ pub struct RecorderNodeConfig {
     pub shadows: Vec<String>,
     /// How many steps of records the stepper keeps for it.
     pub backlog_steps: u32,
+    /// The steps the episode is to have (0: until stopped): a STOP never announces more.
+    pub planned_steps: u64,
     /// The building's KPI settings (its floor area and zone names).
     pub kpis: KpiConfig,
     /// The paper's reward, as the commanding controller's kind weighs it.
@@ -99,6 +103,8 @@ pub struct PlantNodeConfig {
     /// `plant.barrier`: lock-step, or run free.
     pub barrier: bool,
     pub backlog_steps: u32,
+    /// The steps the episode is to have (0: until stopped).
+    pub planned_steps: u64,
     /// The nodes to wait for at the start, each with how a message names it (with its host,
     /// across hosts).
     pub expected: Vec<(String, String)>,
@@ -197,9 +203,27 @@ impl SwarmFile {
                 .map(|s| s.controller.name.clone())
                 .collect(),
             backlog_steps: self.recorder.backlog_steps,
+            planned_steps: self.planned_steps(),
             kpis: self.kpi_config(),
             reward: self.controller.spec.reward(),
         })
+    }
+
+    /// The steps the episode will have, where known (0: until stopped): the run period's, or
+    /// with gateway zones, the site's (`site.steps`, within the run period on the device's
+    /// clock; on the wall clock, until stopped unless `site.steps` is set).
+    pub fn planned_steps(&self) -> u64 {
+        let run_period = u64::from(self.scenario.run_period.days())
+            * 24
+            * u64::from(self.scenario.steps_per_hour);
+        if !self.has_site() {
+            return run_period;
+        }
+        match (self.site.clock, self.site.steps) {
+            (ClockSource::Device, Some(n)) => n.min(run_period),
+            (ClockSource::Device, None) => run_period,
+            (ClockSource::Wall, n) => n.unwrap_or(0),
+        }
     }
 
     /// The KPI settings of the swarm's building: its floor plan's area and zone names, or
@@ -233,6 +257,7 @@ impl SwarmFile {
             scenario: self.scenario.clone(),
             barrier: self.plant.barrier,
             backlog_steps: self.recorder.backlog_steps,
+            planned_steps: self.planned_steps(),
             expected: self
                 .expected_nodes()
                 .into_iter()

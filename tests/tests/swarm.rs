@@ -455,6 +455,27 @@ fn a_bad_swarm_file_is_refused_naming_the_field() {
     );
 }
 
+/// A zenoh session of someone else's, a client of the launcher's endpoint at `port`, with the
+/// swarm's default transport (which docs/swarm.md tells outside sessions to match).
+fn outside_session(port: u16) -> zenoh::Session {
+    use zenoh::Wait;
+    let mut config = zenoh::Config::default();
+    config.insert_json5("mode", "\"client\"").unwrap();
+    config
+        .insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    config
+        .insert_json5("connect/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]"))
+        .unwrap();
+    config
+        .insert_json5("transport/unicast/lowlatency", "true")
+        .unwrap();
+    config
+        .insert_json5("transport/unicast/qos/enabled", "false")
+        .unwrap();
+    zenoh::open(config).wait().unwrap()
+}
+
 #[test]
 fn foreign_run_ids_and_garbage_payloads_are_ignored_and_counted() {
     use vavswarm_proto::v1::{Header, ZoneSensors};
@@ -480,22 +501,7 @@ fn foreign_run_ids_and_garbage_payloads_are_ignored_and_counted() {
 
     // Someone else on the same network: a stranger speaking our keys with the wrong run id,
     // and bytes that are no message at all.
-    let mut config = zenoh::Config::default();
-    config.insert_json5("mode", "\"client\"").unwrap();
-    config
-        .insert_json5("scouting/multicast/enabled", "false")
-        .unwrap();
-    config
-        .insert_json5("connect/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]"))
-        .unwrap();
-    // The swarm's default transport, which docs/swarm.md tells outside sessions to match.
-    config
-        .insert_json5("transport/unicast/lowlatency", "true")
-        .unwrap();
-    config
-        .insert_json5("transport/unicast/qos/enabled", "false")
-        .unwrap();
-    let session = zenoh::open(config).wait().unwrap();
+    let session = outside_session(port);
     let keys = Keys::new(&run_id).unwrap();
     // An outside session hears the swarm too (a gateway or a controller of someone else's
     // would): the launcher's endpoint relays the nodes' messages to it.
@@ -568,6 +574,104 @@ fn foreign_run_ids_and_garbage_payloads_are_ignored_and_counted() {
     );
 }
 
+/// Poison on the bus from an outside session: after each zone's real actuation, a copy of it
+/// with NaN set points for the same step; another run's stop request; a STOP of another run
+/// announcing `u64::MAX` steps. None of it ends or changes the run: the poison is refused
+/// before the plant journals it and counted, the rest ignored, and the records are the
+/// undisturbed run's (its energy is the plant's alone under the same schedule).
+#[test]
+fn poison_actuations_and_other_runs_stops_neither_end_nor_change_the_run() {
+    use vavswarm_proto::v1::{EpisodeControl, Header, ZoneActuation, episode_control};
+    use vavswarm_proto::{Keys, Message, Topic};
+    use zenoh::Wait;
+
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let run_id = format!("poison-{}", std::process::id());
+    let swarm = swarm_file(
+        dir.path(),
+        "poison",
+        &format!("run_id = \"{run_id}\""),
+        &format!("[bus]\nport = {port}\n"),
+    );
+    let child = launch(&swarm, &out).spawn().unwrap();
+    wait_for_steps(&out, 20);
+    let session = std::sync::Arc::new(outside_session(port));
+    let keys = Keys::new(&run_id).unwrap();
+    let poisoned = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let (sender, counter) = (session.clone(), poisoned.clone());
+    let poison_keys = keys.clone();
+    let _poisoner = session
+        .declare_subscriber(keys.all_zones("actuation"))
+        .callback(move |sample| {
+            // This session hears its own puts too: poison only the zones' own.
+            let Ok(real) = ZoneActuation::decode(&*sample.payload().to_bytes()) else {
+                return;
+            };
+            if real.heating_setpoint_c.is_nan() {
+                return;
+            }
+            let poison = ZoneActuation {
+                heating_setpoint_c: f64::NAN,
+                cooling_setpoint_c: f64::NAN,
+                ..real.clone()
+            };
+            let key = poison_keys.key(&Topic::ZoneActuation(real.zone));
+            if sender.put(key, poison.encode_to_vec()).wait().is_ok() {
+                counter.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            }
+        })
+        .wait()
+        .unwrap();
+    let episode_message = |run: &str, kind: episode_control::Kind, total_steps| EpisodeControl {
+        header: Some(Header {
+            run_id: run.into(),
+            episode: 1,
+            step: 0,
+            sim_hours: 0.0,
+        }),
+        kind: kind as i32,
+        reason: "an outsider".into(),
+        total_steps,
+    };
+    for message in [
+        episode_message("someone-else", episode_control::Kind::Reset, 0),
+        episode_message("someone-else", episode_control::Kind::Stop, u64::MAX),
+    ] {
+        session
+            .put(keys.key(&Topic::Episode), message.encode_to_vec())
+            .wait()
+            .unwrap();
+    }
+    let (output, report) = finished(child);
+    drop(_poisoner);
+    assert!(
+        output.status.success(),
+        "{report}\n{}",
+        vavswarm_tests::log_tails(&out)
+    );
+    assert_eq!(report["completed"], true, "{report}");
+    assert_eq!(report["plant"]["steps"], STEPS);
+    assert_eq!(report["summary"]["records"]["of"], STEPS);
+    let sent = poisoned.load(std::sync::atomic::Ordering::Relaxed);
+    let refused = report["plant"]["refused_actuations"].as_u64().unwrap();
+    assert!(
+        sent > 100 && refused > 0 && refused <= sent,
+        "{sent} poison actuations sent, {refused} refused: {report}"
+    );
+    assert_eq!(report["plant"]["foreign_stops"], 1, "{report}");
+    let alone = plant_alone_mj();
+    assert!(
+        (kpi_energy_mj(&report) - alone).abs() <= 1e-9 * alone,
+        "the poison changed nothing: {report}"
+    );
+}
+
 #[test]
 fn ctrl_c_stops_every_node_and_keeps_the_records_up_to_the_last_step() {
     let dir = tempfile::tempdir().unwrap();
@@ -586,6 +690,13 @@ fn ctrl_c_stops_every_node_and_keeps_the_records_up_to_the_last_step() {
         "an interrupted episode is not a success: {report}"
     );
     assert_eq!(report["completed"], false);
+    // The verdict says who stopped it and what was not simulated.
+    let problems = report["problems"].to_string();
+    assert!(
+        problems.contains("stopped early") && problems.contains("by a stop request: interrupted"),
+        "{problems}"
+    );
+    assert!(problems.contains(&format!(" of {STEPS} (")), "{problems}");
     assert!(
         node_pids(&out, "node").is_empty(),
         "no node outlives the launcher"

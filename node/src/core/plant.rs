@@ -12,6 +12,30 @@ use vavswarm_proto::v1::{
     ZoneStep,
 };
 
+/// Why the plant refuses an actuation before it is journaled or applied, if it does: set
+/// points that are not finite, crossed (heating above cooling) or outside the safe band
+/// every zone agent clamps its commands into. A zone whose actuation is refused is handled
+/// as one whose actuation did not come: its previous set points are held.
+pub(crate) fn refusal(actuation: &ZoneActuation) -> Option<&'static str> {
+    let (heating, cooling) = (actuation.heating_setpoint_c, actuation.cooling_setpoint_c);
+    let (low, high) = (
+        vavswarm_proto::paper::f_to_c(vavswarm_proto::paper::SAFE_BAND_F.0) - SAFE_BAND_SLACK_C,
+        vavswarm_proto::paper::f_to_c(vavswarm_proto::paper::SAFE_BAND_F.1) + SAFE_BAND_SLACK_C,
+    );
+    if !heating.is_finite() || !cooling.is_finite() {
+        Some("set points not finite")
+    } else if heating > cooling {
+        Some("heating set point above cooling")
+    } else if heating < low || cooling > high {
+        Some("set points outside the safe band")
+    } else {
+        None
+    }
+}
+
+/// Rounding room at the safe band's edges, °C (set points are converted from °F).
+const SAFE_BAND_SLACK_C: f64 = 1e-6;
+
 /// The episode a launch runs (one per launch).
 pub const EPISODE: u32 = 1;
 
@@ -234,5 +258,48 @@ impl PlantLedger {
             outdoor_source: site.outdoor_source,
             ..Default::default()
         }
+    }
+}
+
+#[cfg(test)]
+mod refusal_tests {
+    use super::*;
+
+    fn actuation(heating_c: f64, cooling_c: f64) -> ZoneActuation {
+        ZoneActuation {
+            heating_setpoint_c: heating_c,
+            cooling_setpoint_c: cooling_c,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn poison_set_points_are_refused_and_the_safe_band_is_not() {
+        assert_eq!(refusal(&actuation(21.0, 23.0)), None);
+        let (low, high) = (
+            vavswarm_proto::paper::f_to_c(vavswarm_proto::paper::SAFE_BAND_F.0),
+            vavswarm_proto::paper::f_to_c(vavswarm_proto::paper::SAFE_BAND_F.1),
+        );
+        assert_eq!(refusal(&actuation(low, high)), None, "the band's own edges");
+        assert_eq!(
+            refusal(&actuation(f64::NAN, 23.0)),
+            Some("set points not finite")
+        );
+        assert_eq!(
+            refusal(&actuation(21.0, f64::INFINITY)),
+            Some("set points not finite")
+        );
+        assert_eq!(
+            refusal(&actuation(24.0, 23.0)),
+            Some("heating set point above cooling")
+        );
+        assert_eq!(
+            refusal(&actuation(1.0, 23.0)),
+            Some("set points outside the safe band")
+        );
+        assert_eq!(
+            refusal(&actuation(21.0, 45.0)),
+            Some("set points outside the safe band")
+        );
     }
 }
