@@ -61,6 +61,10 @@ enum Command {
     /// time, as one BACnet/IP or Modbus TCP field device per zone (and a site device): run the
     /// same swarm file against it, hardware-in-the-loop without hardware.
     Emulate(emulate::EmulateArgs),
+    /// Give back every command slot a swarm's gateway zones write (BACnet: NULL at their
+    /// priority; Modbus: the release value), for an operator after a crash of the machine
+    /// that ran the swarm. The launcher does it itself for a zone killed mid-run.
+    Relinquish(RelinquishCommand),
     /// Make a development CA and per-host, per-role TLS certificates for a swarm across hosts
     /// (see docs/multi-machine.md to use your own PKI instead).
     Certs(vavswarm_security::certs::CertsArgs),
@@ -82,6 +86,14 @@ struct JoinArgs {
     /// Show nothing of the nodes on the console (their logs keep everything).
     #[arg(long)]
     quiet: bool,
+}
+
+#[derive(Args)]
+struct RelinquishCommand {
+    #[command(flatten)]
+    args: launcher::RelinquishArgs,
+    #[command(flatten)]
+    json: JsonArg,
 }
 
 #[derive(Args, Clone)]
@@ -252,6 +264,13 @@ fn run(command: Command, verbose: u8) -> Result<()> {
         }
         Command::Bench(args) => bench::run(args),
         Command::Emulate(args) => emulate::run(&args),
+        Command::Relinquish(args) => {
+            if launcher::relinquish(&args.args, args.json.json)? {
+                Ok(())
+            } else {
+                anyhow::bail!("some command slots are still held (see above)")
+            }
+        }
         Command::Train(args) => train::train(args),
         Command::Compare(args) => compare::run(args),
         Command::Study(args) => study::run(args),
@@ -286,5 +305,16 @@ fn run(command: Command, verbose: u8) -> Result<()> {
         }
         Command::Node(args) => nodes::run(args),
         Command::Certs(args) => vavswarm_security::certs::run(args),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::CommandFactory;
+
+    #[test]
+    fn every_command_and_flag_is_well_formed() {
+        // clap checks names, groups and conflicts only when a command is built: all of them.
+        super::Cli::command().debug_assert();
     }
 }

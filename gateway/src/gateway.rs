@@ -706,6 +706,25 @@ impl<D: FieldDevice> Gateway<D> {
         }
     }
 
+    /// Gives back every command slot of the map, whether or not this gateway wrote it: what
+    /// a supervisor does for a zone whose node ended without handing its device back (killed
+    /// outright), and what `vavswarm relinquish` does after a crash of the whole machine.
+    pub async fn relinquish_every_command(&mut self) -> Result<(), RelinquishError> {
+        let commands: Vec<Role> = self
+            .map
+            .points()
+            .iter()
+            .filter(|p| {
+                p.role.is_handed_back()
+                    // A heartbeat has a slot to give back only at a BACnet priority.
+                    || p.role == Role::Heartbeat && p.bacnet().is_some_and(|a| a.priority.is_some())
+            })
+            .map(|p| p.role)
+            .collect();
+        self.held.extend(commands);
+        self.relinquish_all().await
+    }
+
     /// Whether the map is a zone's (else the site's).
     pub fn kind(&self) -> DeviceKind {
         self.map.kind()

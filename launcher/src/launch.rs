@@ -89,6 +89,8 @@ struct Node {
     token: Option<zenoh::liveliness::LivelinessToken>,
     /// Its `ZENOH_RUNTIME` when not the nodes' default (a mesh node's, [`bus::mesh_runtime`]).
     runtime: Option<String>,
+    /// Whether the launcher handed back this (gateway zone) node's device after its last end.
+    handed_back: bool,
 }
 
 impl Node {
@@ -104,6 +106,7 @@ impl Node {
             exit: None,
             token: None,
             runtime: None,
+            handed_back: false,
         }
     }
 
@@ -186,6 +189,7 @@ impl Logs {
 }
 
 fn spawn(node: &mut Node, logs: &Logs, bus: &Bus) -> Result<()> {
+    node.handed_back = false;
     if node.token.is_none() {
         node.token = Some(bus.declare_token(&Topic::Supervised(node.name.clone()))?);
     }
@@ -298,13 +302,55 @@ fn wait_until_alive(
     }
 }
 
-fn kill_all(nodes: &mut [Node]) {
+/// Ends every node still running: SIGTERM, then SIGKILL for any still there after `grace`
+/// (a zone on a field device hands its device back on SIGTERM first).
+fn kill_all(nodes: &mut [Node], grace: Duration) {
+    for node in nodes.iter() {
+        if let Some(child) = &node.child
+            && let Ok(pid) = i32::try_from(child.id())
+        {
+            let _ = nix::sys::signal::kill(
+                nix::unistd::Pid::from_raw(pid),
+                nix::sys::signal::Signal::SIGTERM,
+            );
+        }
+    }
+    wait_for_exit(nodes, grace);
     for node in nodes.iter_mut() {
         if let Some(mut child) = node.child.take() {
             let _ = child.kill();
-            let _ = child.wait();
+            node.exit = child.wait().ok();
         }
     }
+}
+
+/// The grace a node has to end on SIGTERM: a zone on a field device, to hand it back.
+fn term_grace(swarm: &SwarmFile) -> Duration {
+    if swarm.has_site() {
+        vavswarm_node::HAND_BACK_GRACE + Duration::from_secs(1)
+    } else {
+        Duration::from_secs(2)
+    }
+}
+
+/// Hands back the device of every gateway zone whose node ended badly (killed, or a crash)
+/// and has not been handed back for that end yet; on threads of their own.
+fn hand_back_ended(swarm: &SwarmFile, nodes: &mut [Node]) -> Vec<std::thread::JoinHandle<()>> {
+    if !swarm.has_site() {
+        return Vec::new();
+    }
+    let mut handles = Vec::new();
+    for node in nodes.iter_mut() {
+        if let Role::Zone(zone) = node.role
+            && node.child.is_none()
+            && !node.handed_back
+            && node.exit.is_some_and(|s| !s.success())
+        {
+            node.handed_back = true;
+            handles.push(crate::handback::zone_in_background(swarm, zone));
+        }
+    }
+    handles
 }
 
 /// Runs the swarm; returns whether the episode completed.
@@ -528,7 +574,10 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         }
     }
     if let Some((why, name)) = unstarted {
-        kill_all(&mut nodes);
+        kill_all(&mut nodes, term_grace(&swarm));
+        for handle in hand_back_ended(&swarm, &mut nodes) {
+            let _ = handle.join();
+        }
         progress.finish_and_clear();
         if orphaned.load(Ordering::SeqCst) {
             return Ok(false);
@@ -565,6 +614,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         reason: reason.into(),
         total_steps: 0,
     };
+    let mut hand_backs = Vec::new();
     let completed = loop {
         while let Ok(event) = events.try_recv() {
             if let Incoming::Site(site) = event
@@ -583,7 +633,8 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         } else if interrupted.load(Ordering::SeqCst)
             || stop_sent_at.is_some_and(|t| t.elapsed() > Duration::from_secs(20))
         {
-            kill_all(&mut nodes);
+            // Asked twice: at once (the supervisor hands the devices back after).
+            kill_all(&mut nodes, Duration::ZERO);
             break false;
         }
         if let Some(router) = router.as_mut() {
@@ -658,11 +709,18 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
         {
             // The plant is done: the recorder writes the summary, the others stop on their own.
             wait_for_exit(&mut nodes, Duration::from_secs(10));
-            kill_all(&mut nodes);
+            kill_all(&mut nodes, term_grace(&swarm));
             break status.success() && stop_sent_at.is_none();
         }
+        // A gateway zone killed outright (or crashed) holds its device's slots: give them
+        // back now, whether it is started again or not.
+        hand_backs.extend(hand_back_ended(&swarm, &mut nodes));
         std::thread::sleep(Duration::from_millis(20));
     };
+    hand_backs.extend(hand_back_ended(&swarm, &mut nodes));
+    for handle in hand_backs {
+        let _ = handle.join();
+    }
     progress.finish_and_clear();
     if let Some(router) = router.as_mut() {
         router.stop();

@@ -27,6 +27,7 @@ mod zone;
 
 use std::collections::BTreeSet;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, TryRecvError};
 use std::time::{Duration, Instant};
 
@@ -84,10 +85,39 @@ pub fn when_parent_exits(every: Duration, then: impl FnOnce() + Send + 'static) 
 }
 
 /// Ends this process if the one that started it goes away (a launcher killed with SIGKILL
-/// cannot stop its nodes itself, and a plant left alone would step on for a year).
+/// cannot stop its nodes itself, and a plant left alone would step on for a year). A node
+/// that holds something to hand back ([`hand_back_on_termination`]) is first asked to end
+/// ([`terminating`]) and given [`HAND_BACK_GRACE`] to do it.
 pub fn exit_with_parent() {
     // No logging: the output went to the launcher, and that pipe is broken now.
-    when_parent_exits(Duration::from_millis(500), || std::process::exit(3));
+    when_parent_exits(Duration::from_millis(500), || {
+        if HANDS_BACK.load(Ordering::SeqCst) {
+            TERMINATE.store(true, Ordering::SeqCst);
+            std::thread::sleep(HAND_BACK_GRACE);
+        }
+        std::process::exit(3)
+    });
+}
+
+/// How long a node that holds a field device's command slots has to give them back when it
+/// is told to end (SIGTERM, SIGINT, SIGHUP, or its launcher gone).
+pub const HAND_BACK_GRACE: Duration = Duration::from_secs(5);
+
+static TERMINATE: AtomicBool = AtomicBool::new(false);
+static HANDS_BACK: AtomicBool = AtomicBool::new(false);
+
+/// For a node that writes to a field device: SIGTERM, SIGINT and SIGHUP, and its launcher's
+/// end, ask it to end ([`terminating`]) so that it hands the device back first, instead of
+/// ending the process where it stands.
+pub(crate) fn hand_back_on_termination() -> Result<()> {
+    HANDS_BACK.store(true, Ordering::SeqCst);
+    ctrlc::set_handler(|| TERMINATE.store(true, Ordering::SeqCst))
+        .context("cannot take SIGTERM to hand the device back before ending")
+}
+
+/// Whether this node was asked to end (see [`hand_back_on_termination`]).
+pub(crate) fn terminating() -> bool {
+    TERMINATE.load(Ordering::SeqCst)
 }
 
 /// How a node joins its swarm's bus.

@@ -135,7 +135,45 @@ pub(crate) fn subscriptions(keys: &vavswarm_proto::Keys, zone: u32) -> [String; 
     ]
 }
 
+/// How often a zone on a field device looks whether it was asked to end.
+const TERMINATION_CHECK: Duration = Duration::from_millis(200);
+
 pub(crate) fn run(node: &ZoneNodeConfig, run_dir: &Path, link: &super::Link) -> Result<()> {
+    let zone = node.zone;
+    let node_dir = run_dir.join(Role::Zone(zone).name());
+    // A gateway zone: its field device, polled on a timer of its own, and handed back on every
+    // way out that runs code: the episode's end, an error, SIGTERM or SIGINT, its launcher
+    // gone. (A zone killed outright is handed back by its launcher.)
+    let mut field = match &node.field {
+        Some(device) => {
+            super::hand_back_on_termination()?;
+            Some(FieldZone::of(device, &node.bus.run_id, zone)?)
+        }
+        None => None,
+    };
+    let served = serve(node, run_dir, link, &mut field);
+    if let Some(f) = field.as_mut() {
+        if let Err(e) = &served {
+            tracing::error!(zone, "{e:#}: handing the device back before ending");
+        }
+        let stopped = f.stop(&node_dir);
+        if served.is_ok() {
+            return stopped;
+        }
+        if let Err(e) = stopped {
+            tracing::error!(zone, "{e:#}");
+        }
+    }
+    served
+}
+
+/// The zone agent's loop, until the episode ends, an error, or it is asked to end.
+fn serve(
+    node: &ZoneNodeConfig,
+    run_dir: &Path,
+    link: &super::Link,
+    field: &mut Option<FieldZone>,
+) -> Result<()> {
     let zone = node.zone;
     let (run_id, mut bus, tx, events) = super::join(&node.bus, link)?;
     for key in subscriptions(&bus.keys, zone) {
@@ -168,12 +206,6 @@ pub(crate) fn run(node: &ZoneNodeConfig, run_dir: &Path, link: &super::Link) -> 
             "restarted: the agent was given its journal again"
         );
     }
-    // A gateway zone: its field device, polled on a timer of its own.
-    let mut field = match &node.field {
-        Some(device) => Some(FieldZone::of(device, &run_id, zone)?),
-        None => None,
-    };
-    let node_dir = run_dir.join(Role::Zone(zone).name());
     let controller_expected = node.controller_expected;
     let controller = Role::Controller.name();
     let mut presence = Presence::default();
@@ -188,6 +220,10 @@ pub(crate) fn run(node: &ZoneNodeConfig, run_dir: &Path, link: &super::Link) -> 
     let mut deadline: Option<Instant> = None;
     let mut last_heard = Instant::now();
     loop {
+        if field.is_some() && super::terminating() {
+            tracing::warn!(zone, "asked to end: handing the device back");
+            return Ok(());
+        }
         if let Some(f) = field.as_mut()
             && f.until_due().is_zero()
         {
@@ -197,11 +233,19 @@ pub(crate) fn run(node: &ZoneNodeConfig, run_dir: &Path, link: &super::Link) -> 
             .map(|d| d.saturating_duration_since(Instant::now()))
             .unwrap_or(IDLE_EXIT);
         let poll_in = field.as_ref().map_or(IDLE_EXIT, FieldZone::until_due);
-        let event = match super::next_event(&events, wait.min(poll_in)) {
+        let woken = Instant::now() + wait.min(poll_in);
+        // A zone on a field device wakes often enough to see that it was asked to end.
+        let nap = match field {
+            Some(_) => wait.min(poll_in).min(TERMINATION_CHECK),
+            None => wait.min(poll_in),
+        };
+        let event = match super::next_event(&events, nap) {
             Ok(event) => {
                 last_heard = Instant::now();
                 event
             }
+            // Awake only to look for a request to end.
+            Err(RecvTimeoutError::Timeout) if Instant::now() < woken => continue,
             // Only the device's poll is due.
             Err(RecvTimeoutError::Timeout) if poll_in < wait => continue,
             Err(RecvTimeoutError::Timeout) if deadline.is_some() => {
@@ -212,15 +256,12 @@ pub(crate) fn run(node: &ZoneNodeConfig, run_dir: &Path, link: &super::Link) -> 
                         "the controller is alive but sent no command within timeouts.stall_s"
                     );
                 }
-                agent.act(&bus, &mut field)?;
+                agent.act(&bus, field)?;
                 deadline = None;
                 continue;
             }
             Err(_) if last_heard.elapsed() >= IDLE_EXIT => {
                 tracing::warn!("nothing heard for {} s; exiting", IDLE_EXIT.as_secs());
-                if let Some(f) = field.as_mut() {
-                    f.stop(&node_dir)?;
-                }
                 return Ok(());
             }
             Err(_) => continue,
@@ -239,11 +280,10 @@ pub(crate) fn run(node: &ZoneNodeConfig, run_dir: &Path, link: &super::Link) -> 
                         bus.put(&Topic::ZoneState(zone), state)?;
                     }
                     if !agent.awaiting_actuation() {
-                        agent.act(&bus, &mut field)?;
+                        agent.act(&bus, field)?;
                     } else if deadline.is_none() {
                         // Restarted before it acted on this step: as if the sensors were new.
-                        deadline =
-                            answer(&mut agent, &bus, &mut field, waits_for_command(&presence))?;
+                        deadline = answer(&mut agent, &bus, field, waits_for_command(&presence))?;
                     }
                     continue;
                 }
@@ -253,18 +293,18 @@ pub(crate) fn run(node: &ZoneNodeConfig, run_dir: &Path, link: &super::Link) -> 
                 }
                 if deadline.is_some() {
                     // A new step before the old one was answered: answer it first.
-                    agent.act(&bus, &mut field)?;
+                    agent.act(&bus, field)?;
                 }
                 if let Some(state) = agent.on_sensors(&sensors)? {
                     bus.put(&Topic::ZoneState(zone), &state)?;
                     last_state = Some(state);
-                    deadline = answer(&mut agent, &bus, &mut field, waits_for_command(&presence))?;
+                    deadline = answer(&mut agent, &bus, field, waits_for_command(&presence))?;
                 }
             }
             Incoming::Command(key_zone, command) if key_zone == zone => {
                 let accepted = agent.on_command(&command)?;
                 if accepted && deadline.is_some() {
-                    agent.act(&bus, &mut field)?;
+                    agent.act(&bus, field)?;
                     deadline = None;
                 }
             }
@@ -282,9 +322,6 @@ pub(crate) fn run(node: &ZoneNodeConfig, run_dir: &Path, link: &super::Link) -> 
                 }
                 Kind::Stop => {
                     tracing::info!(counters = ?agent.counters(), "episode over");
-                    if let Some(f) = field.as_mut() {
-                        f.stop(&node_dir)?;
-                    }
                     return Ok(());
                 }
                 // A stop request is the plant's to act on; its STOP follows.
@@ -293,7 +330,7 @@ pub(crate) fn run(node: &ZoneNodeConfig, run_dir: &Path, link: &super::Link) -> 
             other => match presence.update(&other) {
                 // Nobody left to command this step: act now (held command or schedule).
                 Some(PresenceChange::Gone(node)) if node == controller && deadline.is_some() => {
-                    agent.act(&bus, &mut field)?;
+                    agent.act(&bus, field)?;
                     deadline = None;
                 }
                 // A controller that started again needs this step's state.

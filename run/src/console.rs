@@ -31,8 +31,26 @@ pub fn init_logging(verbose: u8) {
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_ansi(std::io::stderr().is_terminal())
-        .with_writer(std::io::stderr)
+        .with_writer(|| LossyStderr)
         .init();
+}
+
+/// stderr that never fails. A node's stderr is a pipe to its launcher; once the launcher is
+/// gone (killed outright) a write fails, and tracing reports a failed write with a print
+/// that panics on the same closed pipe, which ended the node before it could hand its field
+/// device back. A line that cannot be written is lost instead.
+struct LossyStderr;
+
+impl std::io::Write for LossyStderr {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let _ = std::io::stderr().write_all(buf);
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        let _ = std::io::stderr().flush();
+        Ok(())
+    }
 }
 
 /// Whether a node's log line belongs on the console at verbosity `verbose`: its warnings and

@@ -107,6 +107,11 @@ fn read_json(path: &Path) -> serde_json::Value {
 
 /// Every command slot of the zone devices' set points, read back over BACnet.
 fn held_slots(swarm: &SwarmFile) -> Vec<String> {
+    held_slots_of(swarm, 0..swarm.zones.count)
+}
+
+/// [`held_slots`] of the devices of `zones`.
+fn held_slots_of(swarm: &SwarmFile, zones: impl IntoIterator<Item = u32>) -> Vec<String> {
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
@@ -118,7 +123,8 @@ fn held_slots(swarm: &SwarmFile) -> Vec<String> {
     )
     .unwrap();
     let mut held = Vec::new();
-    for (i, device) in swarm.zones.devices.iter().enumerate() {
+    for i in zones {
+        let device = &swarm.zones.devices[i as usize];
         let mut client: AnyDevice = device.config().device();
         for role in [Role::HeatingSetpoint, Role::CoolingSetpoint] {
             let point = map.get(role).unwrap();
@@ -212,6 +218,130 @@ fn a_day_through_bacnet_gateways_uses_the_energy_of_the_simulated_swarm() {
         assert!(c["heartbeats"].as_u64().unwrap() > STEPS, "zone {i}: {gw}");
         assert!(c["relinquishes"].as_u64().unwrap() >= 2, "zone {i}: {gw}");
     }
+    emulator.kill().unwrap();
+    emulator.wait().unwrap();
+}
+
+/// Waits up to `within` for `done`; how long it took, or `None`.
+fn within(within: Duration, mut done: impl FnMut() -> bool) -> Option<Duration> {
+    let started = Instant::now();
+    while started.elapsed() < within {
+        if done() {
+            return Some(started.elapsed());
+        }
+        std::thread::sleep(Duration::from_millis(25));
+    }
+    None
+}
+
+/// Nothing a swarm wrote stays on a device when its processes die outright. A zone agent
+/// killed with SIGKILL (restarts off) cannot give its slots back: its launcher does, from the
+/// point map, while the run goes on. A launcher killed with SIGKILL cannot: its zones see it
+/// gone and hand their devices back before they end. The slots are read over BACnet from
+/// the devices themselves.
+#[test]
+fn a_zone_and_then_its_launcher_killed_outright_leave_no_command_slot_held() {
+    let _one = PACED.lock().unwrap_or_else(|p| p.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let swarm = hil_file(
+        dir.path(),
+        "hil-hand-back",
+        "bacnet",
+        "kind = \"schedule\"",
+        "[zones.restart]\npolicy = \"never\"\n",
+    );
+    let loaded = SwarmFile::load(&swarm).unwrap();
+    let mut emulator = emulate(&swarm, &dir.path().join("emulator"), 1200.0);
+    let run = dir.path().join("run");
+    let mut launcher = vavswarm()
+        .args(["launch", "--quiet", "--json", "--out"])
+        .arg(&run)
+        .arg(&swarm)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    vavswarm_tests::wait_for_steps(&run, 30);
+    assert!(
+        !held_slots_of(&loaded, [2]).is_empty(),
+        "zone 2's device holds the swarm's set points while it runs"
+    );
+    let resolved = run.join("swarm.toml").display().to_string();
+    let zone_2 = vavswarm_tests::pids_with(&[&resolved, "node zone", "--zone 2"]);
+    assert_eq!(zone_2.len(), 1, "one zone-2 process: {zone_2:?}");
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(zone_2[0] as i32),
+        nix::sys::signal::Signal::SIGKILL,
+    )
+    .unwrap();
+    let took = within(Duration::from_secs(5), || {
+        held_slots_of(&loaded, [2]).is_empty()
+    })
+    .unwrap_or_else(|| {
+        panic!(
+            "zone 2's slots still held 5 s after its agent was killed: {:?}",
+            held_slots_of(&loaded, [2])
+        )
+    });
+    eprintln!(
+        "zone 2 handed back by its launcher {} ms after the kill",
+        took.as_millis()
+    );
+    assert!(
+        !held_slots_of(&loaded, [0, 1, 3, 4, 5]).is_empty(),
+        "the other zones still run"
+    );
+
+    let steps = std::fs::read_to_string(run.join("steps.csv"))
+        .unwrap()
+        .lines()
+        .count() as u64;
+    vavswarm_tests::wait_for_steps(&run, steps + 20);
+    launcher.kill().unwrap();
+    launcher.wait().unwrap();
+    let took =
+        within(Duration::from_secs(10), || held_slots(&loaded).is_empty()).unwrap_or_else(|| {
+            panic!(
+                "still held 10 s after the launcher was killed: {:?}\n{}",
+                held_slots(&loaded),
+                vavswarm_tests::log_tails(&run)
+            )
+        });
+    eprintln!(
+        "every zone handed back {} ms after its launcher was killed",
+        took.as_millis()
+    );
+    assert!(
+        within(Duration::from_secs(10), || {
+            vavswarm_tests::pids_with(&[&resolved, "node"]).is_empty()
+        })
+        .is_some(),
+        "no node outlives its launcher by more than its grace"
+    );
+    for zone in [0, 1, 3, 4, 5] {
+        let gw = read_json(&run.join(format!("zone-{zone}/gateway.json")));
+        assert_eq!(gw["still_held"], serde_json::json!([]), "zone {zone}: {gw}");
+    }
+    // An operator's check after a crash of the machine: every zone's slots free.
+    let out = vavswarm()
+        .args(["relinquish", "--json"])
+        .arg(&swarm)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let done: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(done.as_array().map(Vec::len), Some(6), "{done}");
+    assert!(
+        done.as_array()
+            .unwrap()
+            .iter()
+            .all(|z| z["still_held"] == serde_json::json!([])),
+        "{done}"
+    );
     emulator.kill().unwrap();
     emulator.wait().unwrap();
 }

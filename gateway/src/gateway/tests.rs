@@ -366,6 +366,31 @@ async fn relinquish_all_gives_back_every_slot_written() {
 }
 
 #[tokio::test]
+async fn a_new_gateway_gives_back_every_command_slot_of_the_map_it_never_wrote() {
+    // What another process held (a node killed outright): this gateway wrote nothing.
+    let mut gw = online(GatewayConfig::default()).await;
+    let dev = gw.device_mut();
+    dev.slots.insert(Role::HeatingSetpoint, real(20.0));
+    dev.slots.insert(Role::CoolingSetpoint, real(24.0));
+    assert_eq!(gw.held().count(), 0);
+    gw.relinquish_every_command().await.expect("given back");
+    let dev = gw.device_mut();
+    assert_eq!(dev.slots.len(), 0, "no slot left: {:?}", dev.slots);
+    for role in [Role::HeatingSetpoint, Role::CoolingSetpoint] {
+        assert_eq!(
+            dev.writes_of(role),
+            vec![BacnetValue::Null.into()],
+            "{role}"
+        );
+    }
+    assert!(
+        dev.writes_of(Role::ZoneTemperature).is_empty(),
+        "reads are left alone"
+    );
+    assert_eq!(gw.held().count(), 0);
+}
+
+#[tokio::test]
 async fn an_unreachable_device_keeps_the_slots_pending() {
     let mut gw = online(GatewayConfig::default()).await;
     gw.command(sp(70.0, 75.0)).await.expect("written");
