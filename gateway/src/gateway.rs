@@ -47,6 +47,23 @@ pub struct GatewayConfig {
     /// What to do when the controller falls silent.
     #[serde(default)]
     pub on_controller_lost: ControllerLost,
+    /// The heartbeat is toggled at most this often, ms (a device's EEPROM or flash wears
+    /// with every write: after every 10 s poll it was 8,640 writes a day).
+    #[serde(default = "GatewayConfig::default_heartbeat_ms")]
+    pub heartbeat_interval_ms: u64,
+    /// A set point read back within this many °C of what was written counts as written (a
+    /// device that rounds to 0.5 °F is off by at most 0.14 °C): it is not written again
+    /// every step.
+    #[serde(default = "GatewayConfig::default_readback_tolerance_c")]
+    pub readback_tolerance_c: f64,
+    /// The shortest time between two writes of one point, ms (0: none); a command that comes
+    /// sooner is written once the time has passed.
+    #[serde(default)]
+    pub min_write_interval_ms: u64,
+    /// The most writes of one point in any 24 hours; a command over the budget is not
+    /// written (counted, and tried again at the next poll once the budget allows).
+    #[serde(default = "GatewayConfig::default_writes_per_day")]
+    pub max_writes_per_point_per_day: u32,
 }
 
 impl GatewayConfig {
@@ -58,6 +75,15 @@ impl GatewayConfig {
     }
     fn default_backoff_max_ms() -> u64 {
         60_000
+    }
+    fn default_heartbeat_ms() -> u64 {
+        60_000
+    }
+    fn default_readback_tolerance_c() -> f64 {
+        0.15
+    }
+    fn default_writes_per_day() -> u32 {
+        1_000
     }
 
     /// The poll interval.
@@ -80,6 +106,17 @@ impl GatewayConfig {
                 self.backoff_max_ms
             ));
         }
+        if !(self.readback_tolerance_c.is_finite()
+            && (0.0..=1.0).contains(&self.readback_tolerance_c))
+        {
+            return Err(format!(
+                "readback_tolerance_c ({}) must be between 0 and 1 °C",
+                self.readback_tolerance_c
+            ));
+        }
+        if self.max_writes_per_point_per_day == 0 {
+            return Err("max_writes_per_point_per_day must be above 0".into());
+        }
         if self.backoff_max_ms < self.backoff_initial_ms {
             return Err(format!(
                 "backoff_max_ms ({}) must be at least backoff_initial_ms ({})",
@@ -97,6 +134,10 @@ impl Default for GatewayConfig {
             backoff_initial_ms: Self::default_backoff_initial_ms(),
             backoff_max_ms: Self::default_backoff_max_ms(),
             on_controller_lost: ControllerLost::default(),
+            heartbeat_interval_ms: Self::default_heartbeat_ms(),
+            readback_tolerance_c: Self::default_readback_tolerance_c(),
+            min_write_interval_ms: 0,
+            max_writes_per_point_per_day: Self::default_writes_per_day(),
         }
     }
 }
@@ -166,6 +207,16 @@ pub struct GatewayCounters {
     pub relinquish_errors: u64,
     /// Heartbeat writes.
     pub heartbeats: u64,
+    /// Writes read back within `readback_tolerance_c` of the value, not exactly (a device
+    /// that rounds): taken as written.
+    #[serde(default)]
+    pub writes_verified_within_tolerance: u64,
+    /// Writes put off because the point was written less than `min_write_interval_ms` before.
+    #[serde(default)]
+    pub writes_deferred_interval: u64,
+    /// Writes put off because the point had used its daily budget.
+    #[serde(default)]
+    pub writes_deferred_budget: u64,
     /// Times the device went from online to offline.
     pub went_offline: u64,
     /// Reconnection attempts.
@@ -253,6 +304,9 @@ pub enum WriteOutcome {
     Overridden,
     /// Written, but the read-back does not show it (it is written again next time).
     NotVerified,
+    /// Not written yet: too soon after the point's last write, or over its daily budget
+    /// (write it again later).
+    Deferred,
 }
 
 /// The gateway of one device.
@@ -271,6 +325,12 @@ pub struct Gateway<D> {
     /// Roles whose command slot we hold and must give back.
     held: BTreeSet<Role>,
     heartbeat: bool,
+    /// When the heartbeat was last toggled.
+    last_heartbeat: Option<Instant>,
+    /// Each point's writes in the last 24 hours (for the budget and the interval).
+    recent_writes: BTreeMap<Role, std::collections::VecDeque<Instant>>,
+    /// Each point's writes since the gateway started, by point name.
+    writes_by_point: BTreeMap<String, u64>,
     counters: GatewayCounters,
 }
 
@@ -288,8 +348,53 @@ impl<D: FieldDevice> Gateway<D> {
             last_written: BTreeMap::new(),
             held: BTreeSet::new(),
             heartbeat: false,
+            last_heartbeat: None,
+            recent_writes: BTreeMap::new(),
+            writes_by_point: BTreeMap::new(),
             counters: GatewayCounters::default(),
         }
+    }
+
+    /// Each point's writes since the gateway started (the heartbeat's included, hand-backs
+    /// not).
+    pub fn writes_by_point(&self) -> &BTreeMap<String, u64> {
+        &self.writes_by_point
+    }
+
+    /// Whether `role` may be written now: not sooner than `min_write_interval_ms` after its
+    /// last write, and within its budget for the last 24 hours (counted when not).
+    fn write_allowed(&mut self, role: Role) -> bool {
+        const DAY: Duration = Duration::from_secs(86_400);
+        let recent = self.recent_writes.entry(role).or_default();
+        while recent.front().is_some_and(|t| t.elapsed() >= DAY) {
+            recent.pop_front();
+        }
+        let interval = Duration::from_millis(self.config.min_write_interval_ms);
+        if recent.back().is_some_and(|t| t.elapsed() < interval) {
+            self.counters.writes_deferred_interval += 1;
+            return false;
+        }
+        if recent.len() >= self.config.max_writes_per_point_per_day as usize {
+            if self.counters.writes_deferred_budget == 0 {
+                tracing::warn!(
+                    point = ?role,
+                    budget = self.config.max_writes_per_point_per_day,
+                    "a point used its write budget for 24 hours: its commands wait"
+                );
+            }
+            self.counters.writes_deferred_budget += 1;
+            return false;
+        }
+        true
+    }
+
+    /// Notes a write of `point` that the device took.
+    fn wrote(&mut self, point: &Point) {
+        self.recent_writes
+            .entry(point.role)
+            .or_default()
+            .push_back(Instant::now());
+        *self.writes_by_point.entry(point.name.clone()).or_default() += 1;
     }
 
     /// The point map.
@@ -568,6 +673,9 @@ impl<D: FieldDevice> Gateway<D> {
             self.counters.writes_unchanged += 1;
             return Ok(WriteOutcome::Unchanged);
         }
+        if !self.write_allowed(role) {
+            return Ok(WriteOutcome::Deferred);
+        }
         let written = self.device.write(point, &raw).await;
         self.note(&written);
         match written {
@@ -579,6 +687,7 @@ impl<D: FieldDevice> Gateway<D> {
             }
             Ok(()) => {}
         }
+        self.wrote(point);
         self.counters.writes += 1;
         if role.is_handed_back() {
             self.held.insert(role);
@@ -588,7 +697,7 @@ impl<D: FieldDevice> Gateway<D> {
         match outcome {
             WriteOutcome::Verified => self.counters.writes_verified += 1,
             WriteOutcome::Overridden => self.counters.writes_overridden += 1,
-            WriteOutcome::NotVerified | WriteOutcome::Unchanged => {
+            WriteOutcome::NotVerified | WriteOutcome::Unchanged | WriteOutcome::Deferred => {
                 self.counters.verify_failures += 1;
                 self.last_written.remove(&role);
                 tracing::warn!(point = %point.name, "write not seen on read-back");
@@ -601,6 +710,15 @@ impl<D: FieldDevice> Gateway<D> {
         let back = self.device.read(point).await;
         self.note(&back);
         if back.as_ref().is_ok_and(|b| b == raw) {
+            return WriteOutcome::Verified;
+        }
+        // A device that rounds what it is given: the value it holds, within the tolerance.
+        if matches!(point.role, Role::HeatingSetpoint | Role::CoolingSetpoint)
+            && let Ok(b) = &back
+            && let (Ok(held), Ok(sent)) = (codec::decode(point, b), codec::decode(point, raw))
+            && (held - sent).abs() <= self.config.readback_tolerance_c
+        {
+            self.counters.writes_verified_within_tolerance += 1;
             return WriteOutcome::Verified;
         }
         if self.link == Link::Offline {
@@ -622,6 +740,10 @@ impl<D: FieldDevice> Gateway<D> {
         if self.link == Link::Offline {
             return Err(CommandError::Offline);
         }
+        let interval = Duration::from_millis(self.config.heartbeat_interval_ms);
+        if self.last_heartbeat.is_some_and(|t| t.elapsed() < interval) {
+            return Ok(());
+        }
         let next = !self.heartbeat;
         let raw = self.encode(&point, f64::from(u8::from(next)))?;
         let written = self.device.write(&point, &raw).await;
@@ -634,6 +756,8 @@ impl<D: FieldDevice> Gateway<D> {
             }),
             Ok(()) => {
                 self.heartbeat = next;
+                self.last_heartbeat = Some(Instant::now());
+                self.wrote(&point);
                 self.counters.heartbeats += 1;
                 if point.bacnet().is_some_and(|a| a.priority.is_some()) {
                     self.held.insert(Role::Heartbeat);

@@ -48,7 +48,12 @@ fn assert_zone_readings<D: FieldDevice>(gw: &Gateway<D>) {
 async fn bacnet_reads_every_role_writes_at_its_priority_and_relinquishes() {
     let zone = zone();
     let server = bacnet_zone(&zone, 0).await;
-    let mut gw = bacnet_gateway(server.address(), GatewayConfig::default());
+    // The heartbeat at every call (its interval is the gateway's own, tested in its unit tests).
+    let every_call = GatewayConfig {
+        heartbeat_interval_ms: 0,
+        ..GatewayConfig::default()
+    };
+    let mut gw = bacnet_gateway(server.address(), every_call);
     let PollReport::Polled { rejected, .. } = gw.poll().await else {
         panic!("the device answers");
     };

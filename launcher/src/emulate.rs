@@ -506,7 +506,7 @@ pub fn loopback_swarm(
          [site]\nclock = \"device\"\n\
          [site.device]\nprotocol = \"bacnet\"\naddress = \"127.0.0.1:{site_port}\"\nregistry = \"{}\"\n\
          [zones]\ncount = 6\nsource = \"gateway\"\n\
-         [zones.gateway]\npoll_interval_ms = 25\nbackoff_initial_ms = 100\nbackoff_max_ms = 400\n",
+         [zones.gateway]\npoll_interval_ms = 25\nheartbeat_interval_ms = 500\nbackoff_initial_ms = 100\nbackoff_max_ms = 400\n",
         map("emulated-site-bacnet.csv")
     );
     let zone_map = map(&format!("emulated-zone-{protocol}.csv"));

@@ -51,6 +51,8 @@ struct GatewayReport<'a> {
     /// µs: p50, p99 and how many.
     poll_us: Quantiles,
     write_us: Quantiles,
+    /// Each point's writes over the run (the heartbeat's included), by point name.
+    writes_by_point: &'a std::collections::BTreeMap<String, u64>,
 }
 
 impl FieldZone {
@@ -140,7 +142,9 @@ impl FieldZone {
         let started = Instant::now();
         match self.rt.block_on(self.gateway.command(setpoints)) {
             Ok(outcomes) => {
-                self.written = true;
+                // Put off (too soon after the last write, or over the day's budget): tried
+                // again at the next poll.
+                self.written = !outcomes.contains(&WriteOutcome::Deferred);
                 if outcomes.iter().any(|o| *o != WriteOutcome::Unchanged) {
                     self.write_us.push(started.elapsed().as_secs_f64() * 1e6);
                 }
@@ -198,6 +202,7 @@ impl FieldZone {
             still_held,
             poll_us: Quantiles::of(&mut self.poll_us),
             write_us: Quantiles::of(&mut self.write_us),
+            writes_by_point: self.gateway.writes_by_point(),
         };
         vavswarm_run::write_json(&node_dir.join("gateway.json"), &report)
     }

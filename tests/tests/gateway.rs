@@ -215,7 +215,16 @@ fn a_day_through_bacnet_gateways_uses_the_energy_of_the_simulated_swarm() {
         let c = &gw["counters"];
         assert!(c["writes"].as_u64().unwrap() >= 2, "zone {i}: {gw}");
         assert_eq!(c["verify_failures"], 0, "zone {i}: {gw}");
-        assert!(c["heartbeats"].as_u64().unwrap() > STEPS, "zone {i}: {gw}");
+        // At its interval (500 ms in these files), not after every 25 ms poll.
+        let seconds = read_json(&run.join("plant.json"))["seconds"]
+            .as_f64()
+            .unwrap();
+        let beats = c["heartbeats"].as_u64().unwrap();
+        assert!(
+            beats >= 2 && beats as f64 <= seconds / 0.5 + 2.0,
+            "zone {i}: {beats} heartbeats in {seconds:.1} s: {gw}"
+        );
+        assert_eq!(gw["writes_by_point"]["heartbeat"], beats, "zone {i}: {gw}");
         assert!(c["relinquishes"].as_u64().unwrap() >= 2, "zone {i}: {gw}");
     }
     emulator.kill().unwrap();

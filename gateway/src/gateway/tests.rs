@@ -16,6 +16,8 @@ struct Fake {
     log: Vec<(Role, RawValue)>,
     /// Ignore writes (the read-back then shows the old value).
     ignore_writes: bool,
+    /// Hold REAL set points rounded to this step, °F (a device that shows 0.5 °F).
+    round_f: Option<f64>,
     connects: u32,
 }
 
@@ -88,6 +90,15 @@ impl FieldDevice for Fake {
     async fn write(&mut self, point: &Point, value: &RawValue) -> Result<(), DeviceError> {
         self.check(point.role)?;
         self.log.push((point.role, value.clone()));
+        let value = match (self.round_f, value) {
+            (Some(step), RawValue::Bacnet(BacnetValue::Real(c))) => {
+                let f = f64::from(*c) * 9.0 / 5.0 + 32.0;
+                let held = ((f / step).round() * step - 32.0) * 5.0 / 9.0;
+                BacnetValue::Real(held as f32).into()
+            }
+            _ => value.clone(),
+        };
+        let value = &value;
         if !self.ignore_writes {
             self.values.insert(point.role, value.clone());
             self.slots.insert(point.role, value.clone());
@@ -322,10 +333,11 @@ async fn raising_heating_above_the_cooling_in_force_writes_cooling_first() {
 async fn a_write_the_device_does_not_show_is_not_verified_and_retried() {
     let mut gw = online(GatewayConfig::default()).await;
     gw.device_mut().ignore_writes = true;
-    let out = gw.command(sp(70.0, 75.0)).await.expect("acknowledged");
+    // Far from what the device holds (20 and 24 °C): no rounding explains it.
+    let out = gw.command(sp(66.0, 80.0)).await.expect("acknowledged");
     assert_eq!(out, [WriteOutcome::NotVerified; 2]);
     assert_eq!(gw.counters().verify_failures, 2);
-    gw.command(sp(70.0, 75.0)).await.expect("acknowledged");
+    gw.command(sp(66.0, 80.0)).await.expect("acknowledged");
     assert_eq!(
         gw.device_mut().writes_of(Role::HeatingSetpoint).len(),
         2,
@@ -363,6 +375,64 @@ async fn relinquish_all_gives_back_every_slot_written() {
     // The next command writes again, even with the same values.
     gw.command(sp(70.0, 75.0)).await.expect("written");
     assert_eq!(gw.device_mut().writes_of(Role::HeatingSetpoint).len(), 3);
+}
+
+#[tokio::test]
+async fn a_device_that_rounds_is_not_written_again_every_step() {
+    let mut gw = online(GatewayConfig::default()).await;
+    gw.device_mut().round_f = Some(0.5);
+    // 71.3 °F and 74.2 °F are held as 71.5 °F and 74.0 °F.
+    let out = gw.command(sp(71.3, 74.2)).await.expect("written");
+    assert_eq!(out, [WriteOutcome::Verified, WriteOutcome::Verified]);
+    assert_eq!(gw.counters().writes_verified_within_tolerance, 2);
+    for _ in 0..10 {
+        let out = gw.command(sp(71.3, 74.2)).await.expect("unchanged");
+        assert_eq!(out, [WriteOutcome::Unchanged, WriteOutcome::Unchanged]);
+    }
+    assert_eq!(gw.device_mut().writes_of(Role::HeatingSetpoint).len(), 1);
+    assert_eq!(gw.counters().verify_failures, 0);
+    // Beyond the tolerance it is a failed write, tried again next time.
+    let mut strict = online(GatewayConfig {
+        readback_tolerance_c: 0.05,
+        ..GatewayConfig::default()
+    })
+    .await;
+    strict.device_mut().round_f = Some(0.5);
+    strict.command(sp(71.3, 74.2)).await.expect("written");
+    strict.command(sp(71.3, 74.2)).await.expect("written again");
+    assert_eq!(
+        strict.device_mut().writes_of(Role::HeatingSetpoint).len(),
+        2
+    );
+    assert_eq!(strict.counters().verify_failures, 4);
+}
+
+#[tokio::test]
+async fn a_point_is_written_within_its_interval_and_its_daily_budget() {
+    let mut gw = online(GatewayConfig {
+        min_write_interval_ms: 60,
+        max_writes_per_point_per_day: 3,
+        ..GatewayConfig::default()
+    })
+    .await;
+    let flicker = [sp(70.0, 75.0), sp(68.0, 77.0)];
+    assert_ne!(
+        gw.command(flicker[0]).await.expect("first"),
+        [WriteOutcome::Deferred; 2]
+    );
+    // A policy flip right after: put off, not written.
+    let out = gw.command(flicker[1]).await.expect("too soon");
+    assert_eq!(out, [WriteOutcome::Deferred; 2]);
+    assert_eq!(gw.counters().writes_deferred_interval, 2);
+    // Flickering on at the interval: three writes of each point, then the budget holds.
+    for k in 1..6 {
+        tokio::time::sleep(Duration::from_millis(65)).await;
+        gw.command(flicker[k % 2]).await.expect("commanded");
+    }
+    let heats = gw.device_mut().writes_of(Role::HeatingSetpoint).len();
+    assert_eq!(heats, 3, "the day's budget of 3 writes");
+    assert!(gw.counters().writes_deferred_budget >= 2);
+    assert_eq!(gw.writes_by_point().values().copied().max(), Some(3));
 }
 
 #[tokio::test]
@@ -444,10 +514,17 @@ async fn losing_the_controller_can_follow_the_schedule() {
 }
 
 #[tokio::test]
-async fn the_heartbeat_toggles() {
-    let mut gw = online(GatewayConfig::default()).await;
+async fn the_heartbeat_toggles_at_its_interval() {
+    let mut gw = online(GatewayConfig {
+        heartbeat_interval_ms: 40,
+        ..GatewayConfig::default()
+    })
+    .await;
     for _ in 0..3 {
         gw.heartbeat().await.expect("written");
+        // Asked again at once (every poll does): not written.
+        gw.heartbeat().await.expect("not due");
+        tokio::time::sleep(Duration::from_millis(45)).await;
     }
     let beats = gw.device_mut().writes_of(Role::Heartbeat);
     let e = |v| BacnetValue::Enumerated(v).into();
