@@ -67,6 +67,9 @@ fn decode(topic: &Topic, bytes: &[u8]) -> Option<Incoming> {
     })
 }
 
+/// The largest message a session of the swarm takes, bytes.
+pub const MAX_MESSAGE_BYTES: usize = 1 << 20;
+
 fn base_config(mode: &str, low_latency: bool) -> Result<zenoh::Config> {
     let mut config = zenoh::Config::default();
     let set = |config: &mut zenoh::Config, key: &str, value: &str| {
@@ -76,6 +79,15 @@ fn base_config(mode: &str, low_latency: bool) -> Result<zenoh::Config> {
     };
     set(&mut config, "mode", &format!("\"{mode}\""))?;
     set(&mut config, "scouting/multicast/enabled", "false")?;
+    // The contract's messages are a few hundred bytes (a step's record of 100 zones is some
+    // kilobytes): a larger one is no message of ours, and zenoh's default limit (1 GiB) would
+    // let anyone on the bus fill a node's memory with one (with `low_latency = false`; the
+    // low-latency transport does not fragment, so nothing over its batch size passes).
+    set(
+        &mut config,
+        "transport/link/rx/max_message_size",
+        &MAX_MESSAGE_BYTES.to_string(),
+    )?;
     if low_latency {
         // The low-latency transport has no QoS priorities; both must be set alike on every
         // session of the network, or the sessions do not open.
@@ -548,6 +560,60 @@ impl Bus {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use std::time::Duration;
+
+    /// An outside session puts a small message, then one over [`MAX_MESSAGE_BYTES`], on a
+    /// key a node of ours hears: the node gets the first and never the second. Without the
+    /// low-latency transport, which fragments large messages (the low-latency one does not,
+    /// and drops what does not fit its batch): there the limit is what stops it.
+    #[test]
+    fn a_message_over_the_size_limit_never_reaches_a_node() {
+        use vavswarm_proto::v1::ZoneSensors;
+        use zenoh::Wait;
+        let port = free_listen_ports("127.0.0.1", 1).unwrap()[0];
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let _router = start_router(&endpoint, false).unwrap();
+        let mut bus =
+            Bus::connect_within(&endpoint, "size-test", false, None, Duration::from_secs(5))
+                .unwrap();
+        let (tx, rx) = std::sync::mpsc::channel();
+        let key = bus.keys.key(&Topic::ZoneSensors(0));
+        bus.subscribe(&key, tx).unwrap();
+        // Someone else's session, with zenoh's defaults but the swarm's transport.
+        let mut config = zenoh::Config::default();
+        for (k, v) in [
+            ("mode", "\"client\"".to_string()),
+            ("scouting/multicast/enabled", "false".into()),
+            ("connect/endpoints", format!("[\"{endpoint}\"]")),
+        ] {
+            config.insert_json5(k, &v).unwrap();
+        }
+        let outsider = zenoh::open(config).wait().unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+        let small = ZoneSensors {
+            zone: 0,
+            temperature_c: 21.0,
+            ..Default::default()
+        };
+        outsider.put(&key, small.encode_to_vec()).wait().unwrap();
+        let heard = rx
+            .recv_timeout(Duration::from_secs(5))
+            .expect("the small one");
+        assert!(matches!(heard, Incoming::Sensors(0, _)), "{heard:?}");
+        outsider
+            .put(&key, vec![0x55u8; 2 * MAX_MESSAGE_BYTES])
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .wait()
+            .unwrap();
+        match rx.recv_timeout(Duration::from_secs(5)) {
+            Err(_) => {}
+            Ok(event) => panic!(
+                "a {} byte message reached the node: {event:?}",
+                2 * MAX_MESSAGE_BYTES
+            ),
+        }
+    }
 
     #[test]
     fn a_mesh_peer_reads_back_what_it_writes_and_names_a_bad_one() {
