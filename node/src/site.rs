@@ -251,6 +251,10 @@ struct SiteReport {
     energy_unknown_steps: u64,
     /// The site device's gateway counters, if there is one.
     device: Option<vavswarm_gateway::gateway::GatewayCounters>,
+    /// Device clock readings refused (a jump back or forward), and jumps taken because they
+    /// lasted.
+    clock_readings_refused: u64,
+    clock_jumps_taken: u64,
 }
 
 /// The site node's own state beside the plant logic.
@@ -265,6 +269,84 @@ struct SiteDriver {
     meter_at_step: Option<f64>,
     /// The meter's first reading, J.
     meter_first: Option<f64>,
+    /// The device clock's readings as the episode takes them.
+    clock_guard: ClockGuard,
+}
+
+/// How far ahead of the last reading a device clock may be read, hours: a step's worth
+/// of polls missed, or a daylight-saving change, but not a clock reset.
+const MAX_CLOCK_JUMP_H: f64 = 1.5;
+/// Readings in a row that a jump must last for the clock to be taken at its new time.
+const CLOCK_CONFIRMATIONS: u32 = 3;
+
+/// The site device's clock readings as the episode takes them. A reading behind the last one
+/// taken by more than a step, or ahead of it by more than [`MAX_CLOCK_JUMP_H`], is refused
+/// and counted, and the step waits: one bad reading neither ends the episode (a jump past the
+/// day's end did) nor holds it back. A jump that lasts [`CLOCK_CONFIRMATIONS`] readings in a
+/// row is the device's time now: taken, and counted apart.
+#[derive(Debug, Clone, Default)]
+struct ClockGuard {
+    step_h: f64,
+    last_h: Option<f64>,
+    /// A jump being confirmed: its latest reading and how many in a row.
+    jump: Option<(f64, u32)>,
+    refused: u64,
+    jumps_taken: u64,
+}
+
+impl ClockGuard {
+    fn new(step_h: f64) -> ClockGuard {
+        ClockGuard {
+            step_h,
+            ..ClockGuard::default()
+        }
+    }
+
+    fn follows(&self, from: f64, hours: f64) -> bool {
+        hours >= from - self.step_h && hours <= from + MAX_CLOCK_JUMP_H
+    }
+
+    /// The reading `hours` if the episode takes it.
+    fn take(&mut self, hours: f64) -> Option<f64> {
+        if !hours.is_finite() {
+            self.refused += 1;
+            return None;
+        }
+        let Some(last) = self.last_h else {
+            self.last_h = Some(hours);
+            return Some(hours);
+        };
+        if self.follows(last, hours) {
+            self.last_h = Some(hours);
+            self.jump = None;
+            return Some(hours);
+        }
+        self.refused += 1;
+        let count = match self.jump {
+            Some((at, n)) if self.follows(at, hours) => n + 1,
+            _ => 1,
+        };
+        if count == 1 {
+            tracing::warn!(
+                last_h = last,
+                read_h = hours,
+                "the site device's clock jumped: reading refused, the step waits"
+            );
+        }
+        if count >= CLOCK_CONFIRMATIONS {
+            tracing::warn!(
+                last_h = last,
+                read_h = hours,
+                "the site device's clock stays at its new time: taken"
+            );
+            self.jumps_taken += 1;
+            self.last_h = Some(hours);
+            self.jump = None;
+            return Some(hours);
+        }
+        self.jump = Some((hours, count));
+        None
+    }
 }
 
 /// What the site device read, as far as it is fresh.
@@ -327,7 +409,7 @@ impl SiteDriver {
                 if stop() {
                     return Ok(Err(now));
                 }
-                if let Some(hours) = now.clock_h {
+                if let Some(hours) = now.clock_h.and_then(|h| self.clock_guard.take(h)) {
                     if hours >= end_h - 1e-6 {
                         return Ok(Err(now));
                     }
@@ -455,6 +537,7 @@ pub(crate) fn run(config: &SiteNodeConfig, run_dir: &Path, link: &super::Link) -
         },
         meter_at_step: None,
         meter_first: None,
+        clock_guard: ClockGuard::new(1.0 / f64::from(plant.scenario.steps_per_hour)),
     };
     let planned = plant.planned_steps;
     let start = super::plant::episode_message(
@@ -550,6 +633,8 @@ pub(crate) fn run(config: &SiteNodeConfig, run_dir: &Path, link: &super::Link) -
     node.take_error()?;
     driver.report.steps = k;
     driver.report.device = driver.gateway.as_ref().map(|g| *g.counters());
+    driver.report.clock_readings_refused = driver.clock_guard.refused;
+    driver.report.clock_jumps_taken = driver.clock_guard.jumps_taken;
     let reason = if stopped_early {
         "stopped"
     } else {
@@ -577,4 +662,49 @@ pub(crate) fn run(config: &SiteNodeConfig, run_dir: &Path, link: &super::Link) -
         planned_steps: planned,
     };
     super::plant::conclude(&mut node, plant, run_dir, &stop, ended)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const STEP_H: f64 = 1.0 / 12.0;
+
+    #[test]
+    fn a_clock_that_jumps_once_is_refused_and_the_steps_go_on() {
+        let mut clock = ClockGuard::new(STEP_H);
+        assert_eq!(clock.take(10.0), Some(10.0));
+        assert_eq!(clock.take(10.05), Some(10.05));
+        // A glitch past the end of the day, and one back to midnight: refused, one each.
+        assert_eq!(clock.take(23.9), None);
+        assert_eq!(clock.take(0.0), None);
+        assert_eq!(clock.take(f64::NAN), None);
+        assert_eq!(clock.take(10.1), Some(10.1), "the real time again");
+        assert_eq!((clock.refused, clock.jumps_taken), (3, 0));
+        // A reading a little behind (polls crossing) and a step's worth of polls missed.
+        assert_eq!(clock.take(10.1 - STEP_H / 2.0), Some(10.1 - STEP_H / 2.0));
+        assert_eq!(clock.take(11.0), Some(11.0));
+    }
+
+    #[test]
+    fn a_clock_that_stays_at_its_new_time_is_taken_after_confirming_readings() {
+        let mut clock = ClockGuard::new(STEP_H);
+        clock.take(8.0);
+        // Set back an hour and a half for good (a clock reset).
+        assert_eq!(clock.take(6.5), None);
+        assert_eq!(clock.take(6.51), None);
+        assert_eq!(clock.take(6.52), Some(6.52));
+        assert_eq!((clock.refused, clock.jumps_taken), (3, 1));
+        assert_eq!(clock.take(6.6), Some(6.6));
+        // Forward for good.
+        assert_eq!(clock.take(12.0), None);
+        assert_eq!(clock.take(12.0), None);
+        assert_eq!(clock.take(12.01), Some(12.01));
+        assert_eq!(clock.jumps_taken, 2);
+        // Jumps that do not agree with each other never confirm.
+        assert_eq!(clock.take(20.0), None);
+        assert_eq!(clock.take(2.0), None);
+        assert_eq!(clock.take(20.0), None);
+        assert_eq!(clock.take(12.02), Some(12.02));
+    }
 }
