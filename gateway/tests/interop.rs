@@ -76,6 +76,37 @@ async fn pymodbus_reads_and_writes_the_emulated_zone() {
     server.stop().await;
 }
 
+/// pymodbus as an integrator writes: both set points in one FC16, releases with NaNs
+/// other than 0x7FC00000.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn pymodbus_writes_both_set_points_at_once_and_releases_with_any_nan() {
+    let zone = zone();
+    let server = modbus_zone(&zone, 0).await;
+    let at = server.address();
+    let out = python::script(
+        "modbus_integrator.py",
+        &[at.ip().to_string(), at.port().to_string()],
+    )
+    .await;
+    let v: Value = serde_json::from_str(out.trim()).unwrap_or_else(|e| panic!("{e}: {out}"));
+    assert!((num(&v, "heating_pair") - 21.0).abs() < 1e-9, "{v}");
+    assert!((num(&v, "cooling_pair") - 24.0).abs() < 1e-9, "{v}");
+    assert_eq!(v["half_point_refused"], Value::Bool(true));
+    assert!(
+        (num(&v, "heating_released") - f_to_c(65.0)).abs() < 1e-4,
+        "released to the schedule: {v}"
+    );
+    assert!(
+        (num(&v, "cooling_released") - f_to_c(80.0)).abs() < 1e-4,
+        "{v}"
+    );
+    for role in [Role::HeatingSetpoint, Role::CoolingSetpoint] {
+        let slots = zone.commandable(role).expect("commandable").slots;
+        assert!(slots.iter().all(Option::is_none), "{role}: {slots:?}");
+    }
+    server.stop().await;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bacpypes3_reads_and_writes_the_emulated_zone() {
     let zone = zone();

@@ -120,7 +120,9 @@ impl Service {
             .collect()
     }
 
-    /// A write of whole points: words that release it, or a value the device accepts.
+    /// A write of whole points (one, or several side by side in one request, as integrators
+    /// write both set points with one FC16): for each, words that release it, or a value the
+    /// device accepts. Every point is checked before any is written.
     fn write(
         &self,
         kind: RegisterKind,
@@ -129,41 +131,65 @@ impl Service {
         count: u16,
     ) -> Result<(), ExceptionCode> {
         let covered = self.covering(kind, addr, count)?;
-        let [p] = covered.as_slice() else {
-            // Writes spanning several points are not part of the documented layout.
-            return Err(ExceptionCode::IllegalDataAddress);
-        };
-        let Some(m) = p.modbus() else {
-            return Err(ExceptionCode::IllegalDataAddress);
-        };
-        if m.address != addr || m.data_type.words() != count {
-            return Err(ExceptionCode::IllegalDataAddress);
+        let mut writes = Vec::with_capacity(covered.len());
+        let mut at = addr;
+        for p in covered {
+            let Some(m) = p.modbus() else {
+                return Err(ExceptionCode::IllegalDataAddress);
+            };
+            // Whole points only: a request starting or ending inside one is refused.
+            let n = m.data_type.words();
+            if m.address != at || u32::from(at) + u32::from(n) > u32::from(addr) + u32::from(count)
+            {
+                return Err(ExceptionCode::IllegalDataAddress);
+            }
+            let part = match &raw {
+                RawValue::Words(w) => {
+                    let from = usize::from(at - addr);
+                    RawValue::Words(w[from..from + usize::from(n)].to_vec())
+                }
+                other => other.clone(),
+            };
+            writes.push((p.role, Self::value_of(p, m, &part)?));
+            at += n;
         }
+        let mut s = self.device.lock();
+        s.count_request();
+        for (role, value) in writes {
+            s.write(role, MODBUS_PRIORITY, value).map_err(|r| match r {
+                Refusal::ReadOnly => ExceptionCode::IllegalDataAddress,
+                Refusal::OutOfRange => ExceptionCode::IllegalDataValue,
+                Refusal::Failing => ExceptionCode::ServerDeviceFailure,
+            })?;
+        }
+        Ok(())
+    }
+
+    /// What a write of `raw` to point `p` commands: `None` releases it (its release value;
+    /// any NaN in a float register, quiet or signalling, whatever its sign), else the value.
+    fn value_of(
+        p: &Point,
+        m: &crate::points::ModbusAddress,
+        raw: &RawValue,
+    ) -> Result<Option<f64>, ExceptionCode> {
         let release = m
             .release_raw
             .map(|r| codec::raw_int_words(m.data_type, m.word_order, r));
-        let value = match (&raw, release) {
-            (RawValue::Words(w), Some(rel)) if *w == rel => None,
-            // A NaN in a float set-point register releases it too.
-            (RawValue::Words(w), None)
+        if let (RawValue::Words(w), Some(rel)) = (raw, &release)
+            && w == rel
+        {
+            return Ok(None);
+        }
+        match codec::decode(p, raw) {
+            Ok(v) => Ok(Some(v)),
+            Err(e)
                 if matches!(m.data_type, DataType::F32 | DataType::F64)
-                    && codec::decode(p, &raw)
-                        .is_err_and(|e| e.reason() == codec::RejectReason::NotANumber) =>
+                    && e.reason() == codec::RejectReason::NotANumber =>
             {
-                None
+                Ok(None)
             }
-            _ => Some(codec::decode(p, &raw).map_err(|_| ExceptionCode::IllegalDataValue)?),
-        };
-        let result = {
-            let mut s = self.device.lock();
-            s.count_request();
-            s.write(p.role, MODBUS_PRIORITY, value)
-        };
-        result.map_err(|r| match r {
-            Refusal::ReadOnly => ExceptionCode::IllegalDataAddress,
-            Refusal::OutOfRange => ExceptionCode::IllegalDataValue,
-            Refusal::Failing => ExceptionCode::ServerDeviceFailure,
-        })
+            Err(_) => Err(ExceptionCode::IllegalDataValue),
+        }
     }
 
     fn handle(&self, request: Request<'static>) -> Result<Response, ExceptionCode> {
