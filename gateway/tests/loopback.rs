@@ -44,6 +44,48 @@ fn assert_zone_readings<D: FieldDevice>(gw: &Gateway<D>) {
     assert!(close(r(Role::CoolingSetpoint), f_to_c(80.0), 0.006));
 }
 
+/// The emulated analog values refuse a present value of another datatype, as a standard
+/// object does: a BOOLEAN `true` or an ENUMERATED 3 is no set point (they became 1 °C and
+/// 3 °C in force). Written over the wire as they come, by our client's raw write.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_present_value_of_the_wrong_datatype_is_refused() {
+    let zone = zone();
+    let server = bacnet_zone(&zone, 0).await;
+    let mut gw = bacnet_gateway(server.address(), GatewayConfig::default());
+    assert!(matches!(gw.poll().await, PollReport::Polled { .. }));
+    let heat = gw
+        .map()
+        .get(Role::HeatingSetpoint)
+        .cloned()
+        .expect("mapped");
+    for wrong in [BacnetValue::Boolean(true), BacnetValue::Enumerated(3)] {
+        let e = gw
+            .device_mut()
+            .write(&heat, &RawValue::Bacnet(wrong.clone()))
+            .await
+            .expect_err("refused");
+        assert!(
+            e.to_string().to_lowercase().contains("invalid")
+                && e.to_string().to_lowercase().contains("data"),
+            "{wrong:?}: {e}"
+        );
+    }
+    assert!(
+        zone.commandable(Role::HeatingSetpoint)
+            .expect("commandable")
+            .slots
+            .iter()
+            .all(Option::is_none),
+        "nothing in force"
+    );
+    // Its own datatype is taken.
+    gw.device_mut()
+        .write(&heat, &RawValue::Bacnet(BacnetValue::Real(21.0)))
+        .await
+        .expect("a REAL");
+    server.stop().await;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bacnet_reads_every_role_writes_at_its_priority_and_relinquishes() {
     let zone = zone();

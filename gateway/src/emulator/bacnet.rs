@@ -53,6 +53,21 @@ fn to_property(v: BacnetValue) -> PropertyValue {
     }
 }
 
+/// A present value written as the object type's own datatype (an analog value's REAL, a binary
+/// value's ENUMERATED, ...), as a number; `None` for any other datatype, which a standard
+/// object refuses with INVALID_DATA_TYPE (a BOOLEAN `true` is no 1 °C set point).
+fn present_value(object_type: ObjectType, v: &PropertyValue) -> Option<f64> {
+    let own = matches!(
+        (codec::bacnet_value(object_type, 0.0), v),
+        (BacnetValue::Real(_), PropertyValue::Real(_))
+            | (BacnetValue::Double(_), PropertyValue::Double(_))
+            | (BacnetValue::Signed(_), PropertyValue::Signed(_))
+            | (BacnetValue::Unsigned(_), PropertyValue::Unsigned(_))
+            | (BacnetValue::Enumerated(_), PropertyValue::Enumerated(_))
+    );
+    own.then(|| number(v)).flatten()
+}
+
 fn number(v: &PropertyValue) -> Option<f64> {
     match v {
         PropertyValue::Real(r) => Some(f64::from(*r)),
@@ -198,7 +213,7 @@ impl BACnetObject for View {
         let wire = match &value {
             PropertyValue::Null => None,
             v => {
-                let n = number(v).ok_or_else(|| {
+                let n = present_value(self.object_type, v).ok_or_else(|| {
                     Error::protocol(ErrorClass::PROPERTY, ErrorCode::INVALID_DATA_TYPE)
                 })?;
                 if !n.is_finite() {
