@@ -315,6 +315,14 @@ impl ZoneAgent {
     }
 
     /// The header and calendar of usable sensors, or why they are not.
+    /// Whether a message with `header`, for `zone`, is of this agent's run, episode and zone.
+    /// One that is not changes nothing but a drop counter ([`Self::on_sensors`] and
+    /// [`Self::on_command`] count it), so a journal need not keep it.
+    pub fn is_ours(&self, header: Option<&Header>, zone: u32) -> bool {
+        zone == self.config.zone
+            && check_header(header, &self.config.run_id, Some(self.counters.episode)).is_ok()
+    }
+
     fn check_sensors(&mut self, msg: &ZoneSensors) -> Result<(Header, SimTime), DropReason> {
         let header = check_header(
             msg.header.as_ref(),

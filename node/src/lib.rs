@@ -86,8 +86,8 @@ pub fn when_parent_exits(every: Duration, then: impl FnOnce() + Send + 'static) 
 
 /// Ends this process if the one that started it goes away (a launcher killed with SIGKILL
 /// cannot stop its nodes itself, and a plant left alone would step on for a year). A node
-/// that holds something to hand back ([`hand_back_on_termination`]) is first asked to end
-/// ([`terminating`]) and given [`HAND_BACK_GRACE`] to do it.
+/// that holds something to hand back (a zone on a field device) is first asked to end and
+/// given [`HAND_BACK_GRACE`] to do it.
 pub fn exit_with_parent() {
     // No logging: the output went to the launcher, and that pipe is broken now.
     when_parent_exits(Duration::from_millis(500), || {

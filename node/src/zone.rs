@@ -53,12 +53,19 @@ impl JournaledAgent {
     }
 
     fn on_sensors(&mut self, sensors: &ZoneSensors) -> Result<Option<ZoneState>> {
-        self.note(Entry::Sensors(sensors.clone()))?;
+        // As for commands: only this run's, episode's and zone's are journaled.
+        if self.agent.is_ours(sensors.header.as_ref(), sensors.zone) {
+            self.note(Entry::Sensors(sensors.clone()))?;
+        }
         Ok(self.agent.on_sensors(sensors))
     }
 
     fn on_command(&mut self, command: &ZoneCommand) -> Result<bool> {
-        self.note(Entry::Command(command.clone()))?;
+        // Another run's, episode's or zone's: counted, not journaled (a flood of them would
+        // fill the disk, and replaying them changes nothing but the count).
+        if self.agent.is_ours(command.header.as_ref(), command.zone) {
+            self.note(Entry::Command(command.clone()))?;
+        }
         Ok(self.agent.on_command(command))
     }
 
@@ -349,6 +356,71 @@ fn serve(
 mod tests {
     use super::*;
     use zenoh::key_expr::KeyExpr;
+
+    /// A flood of another run's sensors and commands on a zone's keys: counted, and the
+    /// journal holds only the zone's own messages (it grew 0.36 MB to 11.2 MB under 200,000).
+    #[test]
+    fn only_the_zones_own_messages_are_journaled() {
+        use vavswarm_agents::ZoneAgentConfig;
+        use vavswarm_proto::v1::{Header, SimTime};
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("journal.pb");
+        let header = |run: &str, step| Header {
+            run_id: run.into(),
+            episode: 1,
+            step,
+            sim_hours: 0.0,
+        };
+        let sensors = |run: &str, zone, step| ZoneSensors {
+            header: Some(header(run, step)),
+            zone,
+            temperature_c: 21.0,
+            rh_pct: 40.0,
+            time: Some(SimTime {
+                hour_of_day: 9.0,
+                day_of_week: 2,
+                ..Default::default()
+            }),
+            ..Default::default()
+        };
+        {
+            let (journal, _) = Journal::<ZoneJournalEntry>::open_if(true, &path).unwrap();
+            let mut agent = JournaledAgent {
+                agent: ZoneAgent::new(ZoneAgentConfig {
+                    run_id: "ours".into(),
+                    zone: 1,
+                    fallback_after_steps: 3,
+                    schedule: Default::default(),
+                }),
+                journal,
+            };
+            agent.start_episode(1).unwrap();
+            for step in 0..1_000 {
+                agent.on_sensors(&sensors("someone-else", 1, step)).unwrap();
+                agent.on_sensors(&sensors("ours", 2, step)).unwrap();
+                agent
+                    .on_command(&ZoneCommand {
+                        header: Some(header("someone-else", step)),
+                        zone: 1,
+                        ..Default::default()
+                    })
+                    .unwrap();
+            }
+            assert!(agent.on_sensors(&sensors("ours", 1, 0)).unwrap().is_some());
+            let dropped = agent.counters().dropped;
+            assert_eq!(
+                (dropped.foreign_run, dropped.wrong_zone),
+                (2_000, 1_000),
+                "{dropped:?}"
+            );
+        }
+        let (_, given) = Journal::<ZoneJournalEntry>::open_if(true, &path).unwrap();
+        assert_eq!(
+            given.len(),
+            2,
+            "the episode's start and the zone's own sensors"
+        );
+    }
 
     #[test]
     fn no_zone_hears_a_shadow() {
