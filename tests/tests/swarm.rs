@@ -455,6 +455,26 @@ fn a_bad_swarm_file_is_refused_naming_the_field() {
     );
 }
 
+/// Launches a swarm of run `<name>-<pid>` into `dir/run` whose launcher's endpoint listens
+/// on a free port, for outside sessions: its run folder, run id, port and launcher.
+fn launch_with_a_port(dir: &Path, name: &str) -> (PathBuf, String, u16, Child) {
+    let out = dir.join("run");
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let run_id = format!("{name}-{}", std::process::id());
+    let swarm = swarm_file(
+        dir,
+        name,
+        &format!("run_id = \"{run_id}\""),
+        &format!("[bus]\nport = {port}\n"),
+    );
+    let child = launch(&swarm, &out).spawn().unwrap();
+    (out, run_id, port, child)
+}
+
 /// A zenoh session of someone else's, a client of the launcher's endpoint at `port`, with the
 /// swarm's default transport (which docs/swarm.md tells outside sessions to match).
 fn outside_session(port: u16) -> zenoh::Session {
@@ -483,20 +503,7 @@ fn foreign_run_ids_and_garbage_payloads_are_ignored_and_counted() {
     use zenoh::Wait;
 
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("run");
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let run_id = format!("intruders-{}", std::process::id());
-    let swarm = swarm_file(
-        dir.path(),
-        "intruders",
-        &format!("run_id = \"{run_id}\""),
-        &format!("[bus]\nport = {port}\n"),
-    );
-    let child = launch(&swarm, &out).spawn().unwrap();
+    let (out, run_id, port, child) = launch_with_a_port(dir.path(), "intruders");
     wait_for_steps(&out, 50);
 
     // Someone else on the same network: a stranger speaking our keys with the wrong run id,
@@ -586,20 +593,7 @@ fn poison_actuations_and_other_runs_stops_neither_end_nor_change_the_run() {
     use zenoh::Wait;
 
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("run");
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let run_id = format!("poison-{}", std::process::id());
-    let swarm = swarm_file(
-        dir.path(),
-        "poison",
-        &format!("run_id = \"{run_id}\""),
-        &format!("[bus]\nport = {port}\n"),
-    );
-    let child = launch(&swarm, &out).spawn().unwrap();
+    let (out, run_id, port, child) = launch_with_a_port(dir.path(), "poison");
     wait_for_steps(&out, 20);
     let session = std::sync::Arc::new(outside_session(port));
     let keys = Keys::new(&run_id).unwrap();
