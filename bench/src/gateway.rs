@@ -94,6 +94,9 @@ pub(crate) fn run(protocol: &str, steps: u64, speed: f64, out: &Path, json: bool
     if !matches!(protocol, "bacnet" | "modbus") {
         bail!("--protocol {protocol:?}: use bacnet or modbus");
     }
+    // The swarm file names its point maps by path: absolute, or `--out runs/x` would name
+    // `runs/x/points` from inside `runs/x`.
+    let out = &vavswarm_run::absolute(out)?;
     let _ = std::fs::remove_dir_all(out);
     std::fs::create_dir_all(out)?;
     let points = out.join("points");
