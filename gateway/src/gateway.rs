@@ -388,12 +388,15 @@ impl<D: FieldDevice> Gateway<D> {
         true
     }
 
-    /// Notes a write of `point` that the device took.
+    /// Notes a write of `point` that the device took: counted, and (a command point) kept
+    /// for its interval and budget.
     fn wrote(&mut self, point: &Point) {
-        self.recent_writes
-            .entry(point.role)
-            .or_default()
-            .push_back(Instant::now());
+        if point.role != Role::Heartbeat {
+            self.recent_writes
+                .entry(point.role)
+                .or_default()
+                .push_back(Instant::now());
+        }
         *self.writes_by_point.entry(point.name.clone()).or_default() += 1;
     }
 

@@ -37,17 +37,14 @@ pub(crate) struct HandedBack {
 
 /// Gives back every command slot of zone `zone`'s device, from the swarm file's point map.
 pub(crate) fn zone(swarm: &SwarmFile, zone: u32) -> Result<HandedBack> {
-    let device = swarm
-        .zones
-        .devices
-        .get(zone as usize)
-        .with_context(|| format!("zones.devices has no device for zone {zone}"))?;
-    let map = device
+    let field = swarm.field_device(zone)?;
+    let map = field
+        .device
         .point_map(DeviceKind::Zone)
         .with_context(|| format!("zones.devices[{zone}]"))?;
-    let config = device.config();
+    let config = field.device.config();
     let name = format!("{config:?}");
-    let mut gateway: Gateway<AnyDevice> = Gateway::new(config.device(), map, swarm.zones.gateway);
+    let mut gateway: Gateway<AnyDevice> = Gateway::new(config.device(), map, field.gateway);
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()

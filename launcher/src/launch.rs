@@ -762,9 +762,7 @@ pub fn run(args: LaunchArgs) -> Result<bool> {
 
 /// What a finished run lacks, in words: a run is complete only when the recorder holds a
 /// record of every step the plant simulated and its energy is the plant's, to the bit.
-fn holes(run_dir: &Path) -> Vec<String> {
-    let plant = PlantReport::read(run_dir).ok();
-    let summary = Summary::read(&run_dir.join("summary.json")).ok();
+fn holes(plant: Option<&PlantReport>, summary: Option<&Summary>) -> Vec<String> {
     let (Some(plant), Some(summary)) = (plant, summary) else {
         return vec![
             "the plant's report (plant.json) or the recorder's summary (summary.json) is missing: see logs/plant.log and logs/recorder.log".into(),
@@ -926,11 +924,11 @@ fn report(
     json: bool,
     baseline: Option<&Path>,
 ) -> Result<bool> {
-    let mut problems: Vec<String> = ended.err().into_iter().collect();
-    problems.extend(holes(run_dir));
-    let completed = problems.is_empty();
     let summary = Summary::read(&run_dir.join("summary.json")).ok();
     let plant = PlantReport::read(run_dir).ok();
+    let mut problems: Vec<String> = ended.err().into_iter().collect();
+    problems.extend(holes(plant.as_ref(), summary.as_ref()));
+    let completed = problems.is_empty();
     let baseline_mj = match baseline {
         Some(path) => Some(
             Summary::read(path)

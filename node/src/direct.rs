@@ -303,9 +303,7 @@ pub fn run_controller(
         fallback_zone_steps: node.ledger.fallback(),
         stopped_early: summary.stopped_early,
         resumed_at_step: None,
-        planned_steps: u64::from(swarm.scenario.run_period.days())
-            * 24
-            * u64::from(swarm.scenario.steps_per_hour),
+        planned_steps: swarm.planned_steps(),
         stop_request: summary.stopped_early.then(|| "interrupted".to_string()),
         refused_actuations: 0,
         foreign_stops: 0,

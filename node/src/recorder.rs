@@ -335,17 +335,17 @@ pub(crate) fn run(node: &RecorderNodeConfig, run_dir: &Path, link: &super::Link)
                     tracing::warn!("a STOP of another run was ignored");
                     continue;
                 }
-                let total = match node.planned_steps {
+                let planned = node.planned_steps;
+                if planned > 0 && e.total_steps > planned {
+                    tracing::warn!(
+                        announced = e.total_steps,
+                        planned,
+                        "a STOP announced more steps than the episode has: bounded"
+                    );
+                }
+                let total = match planned {
                     0 => e.total_steps,
-                    planned if e.total_steps > planned => {
-                        tracing::warn!(
-                            announced = e.total_steps,
-                            planned,
-                            "a STOP announced more steps than the episode has: bounded"
-                        );
-                        planned
-                    }
-                    _ => e.total_steps,
+                    _ => e.total_steps.min(planned),
                 };
                 stop = Some((Instant::now(), total));
                 bus.put(&Topic::RecordAck, &store.ack(false, false))?;

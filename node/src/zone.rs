@@ -358,7 +358,7 @@ mod tests {
     use zenoh::key_expr::KeyExpr;
 
     /// A flood of another run's sensors and commands on a zone's keys: counted, and the
-    /// journal holds only the zone's own messages (it grew 0.36 MB to 11.2 MB under 200,000).
+    /// journal holds only the zone's own messages.
     #[test]
     fn only_the_zones_own_messages_are_journaled() {
         use vavswarm_agents::ZoneAgentConfig;

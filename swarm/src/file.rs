@@ -680,6 +680,14 @@ impl ControllerSection {
             ..ControllerSection::default()
         }
     }
+
+    /// Where the checkpoint goes at the end of the episode: `save_to`, or the run folder's
+    /// `checkpoint`.
+    pub fn save_to_in(&self, run_dir: &Path) -> PathBuf {
+        self.save_to
+            .clone()
+            .unwrap_or_else(|| run_dir.join("checkpoint"))
+    }
 }
 
 /// A controller with a name of its own, as `[[compare]]` lists them.

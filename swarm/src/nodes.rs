@@ -2,7 +2,6 @@
 //! controller, the shadows, the recorder, the plant and the site need, and nothing else. The
 //! node loops take these, never the whole file; the in-process run derives the same ones.
 
-use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
@@ -143,15 +142,7 @@ impl SwarmFile {
     pub fn zone_node(&self, zone: u32) -> Result<ZoneNodeConfig> {
         let bus = self.node_bus()?;
         let field = match self.has_site() {
-            true => Some(FieldDevice {
-                device: self
-                    .zones
-                    .devices
-                    .get(zone as usize)
-                    .with_context(|| format!("zones.devices has no device for zone {zone}"))?
-                    .clone(),
-                gateway: self.zones.gateway,
-            }),
+            true => Some(self.field_device(zone)?),
             false => None,
         };
         Ok(ZoneNodeConfig {
@@ -161,6 +152,19 @@ impl SwarmFile {
             timeouts: self.timeouts.clone(),
             controller_expected: self.controller.spec != ControllerSpec::None,
             field,
+        })
+    }
+
+    /// Zone `zone`'s field device and its gateway settings (a gateway zone's).
+    pub fn field_device(&self, zone: u32) -> Result<FieldDevice> {
+        let device = self
+            .zones
+            .devices
+            .get(zone as usize)
+            .with_context(|| format!("zones.devices has no device for zone {zone}"))?;
+        Ok(FieldDevice {
+            device: device.clone(),
+            gateway: self.zones.gateway,
         })
     }
 
@@ -276,16 +280,6 @@ impl SwarmFile {
             site: self.site.clone(),
             gateway: self.zones.gateway,
         })
-    }
-}
-
-impl ControllerSection {
-    /// Where the checkpoint goes at the end of the episode: `save_to`, or the run folder's
-    /// `checkpoint`.
-    pub fn save_to_in(&self, run_dir: &std::path::Path) -> PathBuf {
-        self.save_to
-            .clone()
-            .unwrap_or_else(|| run_dir.join("checkpoint"))
     }
 }
 
