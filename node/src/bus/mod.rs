@@ -79,10 +79,11 @@ fn base_config(mode: &str, low_latency: bool) -> Result<zenoh::Config> {
     };
     set(&mut config, "mode", &format!("\"{mode}\""))?;
     set(&mut config, "scouting/multicast/enabled", "false")?;
-    // The contract's messages are a few hundred bytes (a step's record of 100 zones is some
-    // kilobytes): a larger one is no message of ours, and zenoh's default limit (1 GiB) would
-    // let anyone on the bus fill a node's memory with one (with `low_latency = false`; the
-    // low-latency transport does not fragment, so nothing over its batch size passes).
+    // The largest message of the contract, a step's record, grows by tens of bytes a zone, so
+    // a megabyte is far above any building's: a larger one is no message of ours, and zenoh's
+    // default limit (1 GiB) would let anyone on the bus fill a node's memory with one (with
+    // `low_latency = false`; the low-latency transport does not fragment, so nothing over its
+    // batch size passes).
     set(
         &mut config,
         "transport/link/rx/max_message_size",
